@@ -99,6 +99,10 @@ class Args:
     """Training frames the Kalman noise fit runs on (whole episodes from the start)."""
     fig: bool = True
     """Write the PNG plots."""
+    replay: Path | None = Path("runs/force_filters/force.rrd")
+    """Where the rerun replay of a vinyl-motion episode with all filters goes (None: none)."""
+    replay_seconds: float = 30.0
+    """Length of the replayed episode, s."""
 
     def resolved(self) -> Args:
         """Defaults that depend on ``quick`` filled in."""
@@ -117,6 +121,8 @@ class Args:
             else ((0, 5, 10, 20) if q else (0, 2, 5, 10, 15, 20)),
             noise_fit_frames=self.noise_fit_frames // (3 if q else 1),
             fig=self.fig,
+            replay=self.replay,
+            replay_seconds=self.replay_seconds,
         )
 
 
@@ -269,6 +275,20 @@ def run(args: Args) -> dict:
         "nn_invalid_motion_le_5pct": res["invalid_impact_pct.nn.motion"] <= 5.0,
         "tdnn_update_le_30us": res["tdnn_update_us"] <= 30.0,
     }
+    if args.replay is not None:  # a fresh episode (seed not in the suite), every filter on it
+        from canny_twin.force_replay import write_force_replay
+
+        args.replay.parent.mkdir(parents=True, exist_ok=True)
+        for f in filters.values():
+            f.reset()
+        summary = write_force_replay(
+            args.replay, filters, floor="vinyl", seed=10_000 + args.seed,
+            seconds=args.replay_seconds,
+        )  # fmt: skip
+        res["replay"] = str(summary.path)
+        res["replay_mean_force_error"] = summary.mean_force_error
+        print(f"replay: {summary.path} ({summary.frames} frames, {summary.contact_frames} "
+              f"with contact)")  # fmt: skip
     out = args.results_dir / "force_filters.json"
     out.write_text(json.dumps(_jsonable(res), indent=2, sort_keys=True) + "\n")
     if args.fig:
@@ -323,6 +343,8 @@ def _figures(res: dict) -> list[tuple[str, float, float | None]]:
     rows.append(("generation_s", res["generation_s"], None))
     rows.append(("tdnn_train_s", res["tdnn_train_s"], None))
     rows.append(("tdnn_update_us", res["tdnn_update_us"], None))
+    if "replay" in res:
+        rows.append(("replay (rerun .rrd)", res["replay"], None))
     return rows
 
 
@@ -330,7 +352,10 @@ def _print_table(res: dict) -> None:
     print(f"\n{'figure':58s} {'ours':>9s} {'thesis':>9s}")
     for name, ours, thesis in _figures(res):
         t = "" if thesis is None else f"{thesis:9.2f}"
-        o = "nan" if ours is None or not math.isfinite(ours) else f"{ours:9.3f}"
+        if isinstance(ours, str):
+            o = ours
+        else:
+            o = "nan" if ours is None or not math.isfinite(ours) else f"{ours:9.3f}"
         print(f"{name:58s} {o:>9s} {t:>9s}")
     print("targets:", res["targets"])
 

@@ -162,7 +162,10 @@ def stage_force(args: argparse.Namespace) -> list[tuple[str, str, str]]:
     """Chapter 3: force datasets, the lowpass, Kalman and TDNN filters, Tables 3.2/3.3."""
     bench = _benchmark("force_filters")
     options = bench.Args(
-        quick=not args.full, data_dir=args.out / "force_data", results_dir=_results(args)
+        quick=not args.full,
+        data_dir=args.out / "force_data",
+        results_dir=_results(args),
+        replay=args.out / "force_episode.rrd",
     )
     return _rows(bench.stage(options))
 

@@ -543,6 +543,10 @@ class ReplayRecorder:
             values.clear()
         self._n_buf = 0
 
+    def send_blueprint(self, blueprint: Any) -> None:
+        """Store a default viewer layout (a `rerun.blueprint.Blueprint`) in the recording."""
+        self._rec.send_blueprint(blueprint, make_active=True, make_default=True)
+
     # ------------------------------------------------------------------ finishing
 
     def flush(self) -> None:
