@@ -9,10 +9,12 @@ when the tared F/T force magnitude exceeds a threshold (:data:`FORCE_THRESHOLD`)
 physics with its driving disturbances; nothing geometric decides it. The ground-truth contact
 (any robot geom touching a room geom) is stored beside each example for quality checks only.
 
-Example poses are map points with a heading: the footprint's front point (public code: robot
-radius 0.275 m) at the impact (label 1), and every second of free motion the front point and a
-random point inside the hexagonal footprint (label 0). Patches are cut from the stored maps when
-training (:func:`canny_twin.mapping.extract_patches`), so a dataset is small.
+Example poses are map points with a heading: at a perceived collision the impact point the F/T
+reading gives (its line of action entering the hexagonal shell, :func:`perceived_impact`; the
+public code took the footprint's front point, robot radius 0.275 m) (label 1), and every second
+of free motion the front point and a random point inside the hexagonal footprint (label 0).
+Patches are cut from the stored maps when training
+(:func:`canny_twin.mapping.extract_patches`), so a dataset is small.
 
 File format (HDF5, ``format = "canny-collisions/1"``)::
 
@@ -52,6 +54,7 @@ import mujoco
 import numpy as np
 
 from canny_twin import constants as C
+from canny_twin.geometry import impact_point_hexagon
 from canny_twin.mapping import (
     Grid,
     front_point,
@@ -66,8 +69,9 @@ from canny_twin.rooms import N_ROOMS, Room, generate_room, split_seeds
 FORMAT = "canny-collisions/1"
 FORCE_THRESHOLD = 50.0  # N, tared |F|: driving at 0.4 m/s on vinyl stays below 30 N, impacts > 70
 KIND_FRONT, KIND_INSIDE, KIND_IMPACT = 0, 1, 2
+IMPACT_MODES = ("hexagon", "circle", "front")
 THESIS_EXAMPLES = 206_532
-GENERATOR = 3  # version of rooms, maps and drive loop; shards of another are regenerated
+GENERATOR = 4  # version of rooms, maps and drive loop; shards of another are regenerated
 
 
 @dataclass(frozen=True)
@@ -92,10 +96,24 @@ class CollisionConfig:
     """Laser scans integrated into each room's occupancy map."""
     floor: str = "vinyl"
     """Floor preset of the rooms."""
-    impact: str = "ft"
-    """Where a positive example lies: ``"ft"`` the impact point perceived by the F/T sensor
-    (on the footprint circle, opposite to the horizontal force, Eq. 3.5), ``"front"`` the
-    footprint's front point."""
+    impact: str = "hexagon"
+    """Where a positive example lies: ``"hexagon"`` the impact point the F/T sensor perceives,
+    the entry of the reading's line of action into the hexagonal shell (Eq. 3.3-3.4, exact
+    hexagon; the circle where the line misses); ``"circle"`` the footprint circle point
+    opposite to the horizontal force (the force's direction only, no torque); ``"front"`` the
+    footprint's front point (the public code's choice)."""
+
+    impact_window: float = 0.2
+    """After the threshold crossing the robot stops and the F/T readings of this long are
+    averaged before the impact point is computed, s: about one period of the mount's 5 Hz
+    rocking mode, so the impact's ringing averages out (the first reading alone puts the point
+    5 cm off the true contact in the median, the average 1.3 cm)."""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.impact_window) and self.impact_window >= 0.0):
+            raise ValueError(f"impact_window must be >= 0 s, got {self.impact_window!r}")
+        if self.impact not in IMPACT_MODES:
+            raise ValueError(f"impact must be one of {IMPACT_MODES}, got {self.impact!r}")
 
     def room_seeds(self) -> list[int]:
         return [s for split in self.splits for s in split_seeds(split, n_rooms=self.n_rooms)]
@@ -127,6 +145,28 @@ def impact_point(
     local = math.atan2(-fy, -fx) if norm > 1e-9 else 0.0
     a = pose[2] + local
     return np.array([pose[0] + radius * math.cos(a), pose[1] + radius * math.sin(a), pose[2]])
+
+
+def perceived_impact(twin, ft: np.ndarray, mode: str = "hexagon") -> np.ndarray:
+    """Map point (x, y, heading) of a perceived collision from the F/T reading ``ft`` (mode
+    ``"hexagon"`` or ``"circle"``, see :attr:`CollisionConfig.impact`).
+
+    ``"hexagon"``: where the reading's line of action enters the shell (the impact point the
+    robot perceives, :func:`canny_twin.geometry.impact_point_hexagon`), in the world through the
+    sensor's pose; where the line misses the side (a bottom entry, a noisy reading) the circle
+    point is used. The heading stays the robot's.
+    """
+    pose = twin.base_pose()
+    if mode == "hexagon":
+        hit = impact_point_hexagon(ft[:3], ft[3:])
+        if hit.valid:
+            d = twin.data
+            p = (
+                d.site_xpos[twin.ids.ft_site]
+                + d.xmat[twin.ids.tower_body].reshape(3, 3) @ hit.point
+            )
+            return np.array([p[0], p[1], pose[2]])
+    return impact_point(pose, ft)
 
 
 class _Contact:
@@ -181,6 +221,8 @@ def drive_room(
     every = round(config.negative_interval / twin.control_dt)
     max_steps = round(config.max_run / twin.control_dt)
     thr2 = config.force_threshold**2
+    window = round(config.impact_window / twin.control_dt)
+    stop = np.zeros(3)
     step, read = twin.step, twin.read
     poses, labels, kinds, runs, gt = [], [], [], [], []
     run = 0
@@ -195,12 +237,20 @@ def drive_room(
             step(cmd)
             f = read().ft
             if f[0] * f[0] + f[1] * f[1] + f[2] * f[2] > thr2:
-                pose = twin.base_pose()
-                poses.append(impact_point(pose, f) if config.impact == "ft" else front_point(pose))
+                pose = twin.base_pose()  # the example's heading: the robot's at the impact
+                gt.append(contact(twin.data)[0])
+                if config.impact == "front":
+                    poses.append(front_point(pose))
+                else:
+                    total = f.copy()
+                    for _ in range(window):  # stop; average the reading while the impact rings
+                        step(stop)
+                        total += read().ft
+                    point = perceived_impact(twin, total / (window + 1), config.impact)
+                    poses.append(np.array([point[0], point[1], pose[2]]))
                 labels.append(1)
                 kinds.append(KIND_IMPACT)
                 runs.append(run)
-                gt.append(contact(twin.data)[0])
                 break
             if k % every == 0:
                 pose = twin.base_pose()

@@ -79,6 +79,31 @@ def test_collision_runs_give_positives_perceived_by_ft() -> None:
     assert ex["gt_contact"][pos].mean() > 0.8  # the F/T threshold fires on real contacts
 
 
+def test_positives_lie_on_the_ground_truth_border() -> None:
+    """The F/T-perceived impact point (line of action into the hexagon, averaged over 0.2 s)
+    lands on the object border the robot touched; the force direction alone on the footprint
+    circle misses it far more often."""
+    from canny_twin.mapping import ground_truth_map, room_grid
+
+    room = table_room()
+    grid = room_grid(room)
+    gt = ground_truth_map(room, grid)
+    share = {}
+    for mode in ("hexagon", "circle"):
+        ex = drive_room(room, CollisionConfig(impact=mode), 40, seed=1)
+        pos = ex["pose"][ex["label"] == 1, :2]
+        rc = grid.to_cell(pos)
+        share[mode] = float(np.mean(gt[rc[:, 0], rc[:, 1]] == 1))
+    assert share["hexagon"] >= 0.7
+    assert share["hexagon"] > share["circle"] + 0.1
+
+
+@pytest.mark.parametrize("bad", [{"impact": "ft"}, {"impact_window": -0.1}])
+def test_bad_collision_config_raises(bad: dict) -> None:
+    with pytest.raises(ValueError):
+        CollisionConfig(**bad)
+
+
 def test_hexagon_points_lie_inside_the_footprint() -> None:
     rng = np.random.default_rng(0)
     pts = np.array([hexagon_point(rng) for _ in range(200)])
