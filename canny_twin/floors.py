@@ -93,7 +93,10 @@ FLOORS: dict[str, Floor] = {
         # A 6 cm wheel over a few-mm joint dips far less than the joint is deep; on 2 cm cells a
         # joint becomes a 4 cm wide V, so its depth here is what the wheel feels, not the groove.
         grout_depth=0.0005,
-        lippage=0.001,
+        # Adjacent tiles differ by up to 0.8 mm, the lippage tile-setting standards allow for
+        # narrow joints (1/32 in); +-1 mm (steps up to 2 mm) made a rougher floor than polished
+        # stone and a disturbance the vinyl-trained filters had never seen (README, issue 3).
+        lippage=0.0004,
         # The contact's compliance is mostly the wheel's own rubber rollers, so the hard floor
         # keeps vinyl's softness; stone differs by its relief (tile edges, joints, texture).
         timeconst=0.006,
