@@ -377,6 +377,11 @@ def main(argv: list[str] | None = None) -> dict:
     res["generation_cached"] = not fresh
     res["generation_s_per_1000"] = 1000.0 * res["generation_s"] / examples
     res["generation_s_default_estimate"] = res["generation_s_per_1000"] * 200.0
+    full_timing = args.data / "full" / "generation_time.json"  # a default-size run, if made
+    if full_timing.is_file():
+        full = json.loads(full_timing.read_text())
+        if full.get("examples") == 200_000:
+            res["generation_s_default"] = full["generation_s"]
     data = load_dataset(path)
     res["dataset"] = manifest["counts"]
     tag = f"{manifest['sha256'][:12]}_s{args.seed}"
@@ -387,6 +392,8 @@ def main(argv: list[str] | None = None) -> dict:
         f"examples, default 200k about {res['generation_s_default_estimate'] / 60:.0f} min "
         f"(thesis: {THESIS_GENERATION})"
     )
+    if "generation_s_default" in res:
+        print(f"default 200k dataset generated in {res['generation_s_default']:.0f} s (measured)")
 
     # 2. training (train + val rooms, as the final thesis model)
     train_rooms = split_seeds("train")
@@ -576,7 +583,9 @@ def _targets(res: dict) -> dict[str, bool]:
             res["nav_collisions_per_100.learned"] <= 0.5 * occ_nav if occ_nav > 0 else None
         ),
         "segment_100_le_0.31_s": res["segment_100_s"] <= 0.31,
-        "default_generation_le_600_s": res["generation_s_default_estimate"] <= 600.0,
+        "default_generation_le_600_s": (
+            res.get("generation_s_default", res["generation_s_default_estimate"]) <= 600.0
+        ),
     }
     return {k: None if v is None else bool(v) for k, v in met.items()}
 
@@ -693,10 +702,11 @@ def stage(args: argparse.Namespace) -> list[tuple[str, str, str]]:
             THESIS_GENERATION,
         )
     )
+    measured = "generation_s_default" in res
     rows.append(
         (
-            "default 200k generation, estimated s",
-            f"{res['generation_s_default_estimate']:.0f}",
+            f"default 200k generation, {'measured' if measured else 'estimated'} s",
+            f"{res.get('generation_s_default', res['generation_s_default_estimate']):.0f}",
             "target <= 600",
         )
     )
