@@ -1,10 +1,12 @@
 """Parametric floors: texture, tiles and grout, contact softness and friction.
 
-A floor excites the shell only through the physics: its height profile is a MuJoCo height field
-that the lobed wheels roll over, its softness is the contact's ``solref`` time constant and
-damping ratio, and its friction caps the wheels' traction. A floor without texture becomes a
-plane (cheaper and exact). The presets follow the three floors of thesis Table 3.3: stone excites
-the robot most (unfiltered error 30 N vs 21 N on vinyl), carpet is soft and damped.
+A floor excites the shell only through the physics: the lobed wheels roll over its relief, its
+softness is the contact's ``solref`` time constant and damping ratio, and its friction caps the
+wheels' traction. A floor without relief is a plane (cheaper and exact); tiles without texture
+are box geoms over a grout plane (exact tops and real edges, :attr:`Floor.tiled`); a textured
+surface is a MuJoCo height field. The presets follow the three floors of thesis Table 3.3:
+stone excites the robot most (unfiltered error 30 N vs 21 N on vinyl), carpet is soft and
+damped.
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ class Floor:
     friction: float = 0.8
     """Sliding friction coefficient; also caps each wheel's traction at friction * load."""
     extent: float = 12.0
-    """Side length of the textured square centred on the origin, m."""
+    """Side length of the textured or tiled square centred on the origin, m."""
     resolution: float = 0.01
     """Height-field cell size, m: must resolve grout and texture wavelength. MuJoCo collides a
     wheel with every cell under it, so halving it costs about twice the contact time."""
@@ -70,10 +72,25 @@ class Floor:
 
     @property
     def textured(self) -> bool:
-        """Whether the floor needs a height field (else it is a plane)."""
+        """Whether the floor is uneven (a height field or tiles; else it is a plane)."""
         return self.roughness_rms > 0.0 or (
             self.tile_size > 0.0 and (self.grout_depth > 0.0 or self.lippage > 0.0)
         )
+
+    @property
+    def heightfield(self) -> bool:
+        """Whether the floor is a MuJoCo height field: only a textured surface needs one.
+
+        Tiles without texture are box geoms instead (:func:`tile_tops`): their tops are exact
+        planes and their edges real steps, where a height field's wheel contacts jump from
+        cell to cell. That jumping is a disturbance of its own: on a perfectly flat height
+        field the vinyl-trained NN filter of chapter 3 errs 1.5x as much as on the plane."""
+        return self.roughness_rms > 0.0
+
+    @property
+    def tiled(self) -> bool:
+        """Whether the floor is realised as tile boxes over a grout plane."""
+        return self.textured and not self.heightfield
 
     def replace(self, **changes: object) -> Floor:
         """A copy with some parameters changed."""
@@ -83,26 +100,24 @@ class Floor:
 FLOORS: dict[str, Floor] = {
     # Sheet vinyl in a lab: smooth, slightly compliant, grippy.
     "vinyl": Floor(name="vinyl", timeconst=0.006, dampratio=1.0, friction=0.9),
-    # Polished stone tiles: hard, tile lippage and grout joints every 0.4 m, fine texture.
+    # Polished stone tiles: hard and slippery, 0.4 m tiles with 6 mm joints. Adjacent tops differ
+    # by up to 0.8 mm (lippage +-0.4 mm), the 1/32 in step tile standards allow; +-1 mm made a
+    # rougher floor than polished stone. Polishing leaves micrometre roughness, far below what a
+    # wheel feels, so there is no texture: the tiles are box geoms with exact tops and edges
+    # (Floor.tiled). The joint width is an ASSUMPTION set so that stone excites the sensor more
+    # than vinyl at constant speed (1.2x RMS; 3 mm joints give 1.03x).
     "stone": Floor(
         name="stone",
-        roughness_rms=0.0001,
-        roughness_wavelength=0.03,
         tile_size=0.4,
-        grout_width=0.01,
-        # A 6 cm wheel over a few-mm joint dips far less than the joint is deep; on 2 cm cells a
-        # joint becomes a 4 cm wide V, so its depth here is what the wheel feels, not the groove.
+        grout_width=0.006,
         grout_depth=0.0005,
-        # Adjacent tiles differ by up to 0.8 mm, the lippage tile-setting standards allow for
-        # narrow joints (1/32 in); +-1 mm (steps up to 2 mm) made a rougher floor than polished
-        # stone and a disturbance the vinyl-trained filters had never seen (README, issue 3).
         lippage=0.0004,
         # The contact's compliance is mostly the wheel's own rubber rollers, so the hard floor
-        # keeps vinyl's softness; stone differs by its relief (tile edges, joints, texture).
+        # keeps vinyl's softness; stone differs by its tiles' steps and its friction.
         timeconst=0.006,
         dampratio=1.0,
         friction=0.6,
-        resolution=0.02,  # 2 cm cells: a grout joint is one cell; MuJoCo's cost is per cell
+        extent=10.0,  # 25 x 25 tiles; the teleoperated robot stays within 4.5 m of the origin
     ),
     # Low-pile carpet: soft and strongly damped; its pile evens out texture, so it is a plane.
     "carpet": Floor(
@@ -122,6 +137,23 @@ def get_floor(floor: str | Floor) -> Floor:
         return FLOORS[floor]
     except KeyError:
         raise ValueError(f"unknown floor {floor!r}; presets are {sorted(FLOORS)}") from None
+
+
+def tile_tops(floor: Floor) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (n, 2) and top heights (n,) of the tiles of a tiled floor, m.
+
+    Tiles of ``tile_size`` pitch cover the floor's square, separated by ``grout_width`` joints;
+    each top is offset uniformly in +-lippage (deterministic in ``floor.seed``). The grout
+    plane lies ``grout_depth`` below the lowest possible top.
+    """
+    if floor.tile_size <= 0.0:
+        raise ValueError(f"floor {floor.name!r} has no tiles")
+    n = int(math.ceil(floor.extent / floor.tile_size))
+    rng = np.random.default_rng(floor.seed)
+    offsets = rng.uniform(-floor.lippage, floor.lippage, size=(n, n))
+    c = (np.arange(n) - (n - 1) / 2.0) * floor.tile_size
+    xx, yy = np.meshgrid(c, c, indexing="ij")
+    return np.column_stack([xx.ravel(), yy.ravel()]), offsets.ravel()
 
 
 def heightmap(floor: Floor) -> np.ndarray:

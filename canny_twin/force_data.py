@@ -178,7 +178,7 @@ SUITE: dict[str, ForceSet] = {
         ),
     )
 }
-COST = {"stone": 4.0}  # relative cost per frame (the height field), for scheduling workers
+COST = {"stone": 2.3}  # relative cost per frame (the tile contacts), for scheduling workers
 
 
 def set_seed(suite_seed: int, name: str) -> int:

@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 
 from canny_twin import constants as C
-from canny_twin.floors import Floor, get_floor, heightmap
+from canny_twin.floors import Floor, get_floor, heightmap, tile_tops
 
 ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets"
 if not (ASSETS_DIR / C.ROBOT_XML).exists():  # installed wheel: assets are package data
@@ -26,6 +26,10 @@ if not (ASSETS_DIR / C.ROBOT_XML).exists():  # installed wheel: assets are packa
 
 WHEEL_FLOOR_PAIRS = ("wheel_0_floor", "wheel_1_floor", "wheel_2_floor")  # in scene.xml
 BUMPER_FLOOR_PAIRS = tuple(f"bumper_{i}_floor" for i in range(6))  # in scene.xml
+WHEEL_COLLISION_GEOMS = ("wheel_0_collision", "wheel_1_collision", "wheel_2_collision")
+TILE_CONTACT_BIT = 2  # collision bit shared only by tiles (contype) and wheels (conaffinity)
+TILE_HALF_THICKNESS = 0.005  # m; only the top matters
+TILE_RGBA = (0.72, 0.71, 0.68, 1.0)
 FLOOR_BASE_DEPTH = 0.05  # height-field slab below its lowest point, m (MuJoCo's "base")
 
 
@@ -72,6 +76,9 @@ def _set_floor(spec: mujoco.MjSpec, floor: Floor) -> None:
         pair.friction = [floor.friction, floor.friction, 0.005, 0.0001, 0.0001]
     if not floor.textured:
         return
+    if floor.tiled:
+        _add_tiles(spec, floor)
+        return
     height = heightmap(floor)
     low, high = float(height.min()), float(height.max())
     span = max(high - low, 1e-6)
@@ -85,6 +92,36 @@ def _set_floor(spec: mujoco.MjSpec, floor: Floor) -> None:
     geom.type = mujoco.mjtGeom.mjGEOM_HFIELD
     geom.hfieldname = hfield.name
     geom.pos = [0.0, 0.0, low]  # surface z = low + normalised height * span = height
+
+
+def _add_tiles(spec: mujoco.MjSpec, floor: Floor) -> None:
+    """Tiles as static boxes the wheels roll on, over the floor plane lowered to the grout.
+
+    The wheels meet the tiles through a collision bit of their own (:data:`TILE_CONTACT_BIT`:
+    the tiles' contype, the wheels' conaffinity), frictionless like the wheels' floor pairs
+    (condim 1; traction comes from the wheel actuators). Nothing else touches the tiles: the
+    bumper ring keeps its pairs with the grout plane, at most lippage + grout depth (0.9 mm for
+    stone) below a tile top.
+    """
+    centres, tops = tile_tops(floor)
+    half = (floor.tile_size - floor.grout_width) / 2.0
+    spec.geom(C.FLOOR_GEOM).pos = [0.0, 0.0, -(floor.lippage + floor.grout_depth)]
+    for name in WHEEL_COLLISION_GEOMS:
+        wheel = spec.geom(name)
+        wheel.conaffinity = wheel.conaffinity | TILE_CONTACT_BIT
+    for k, ((x, y), top) in enumerate(zip(centres.tolist(), tops.tolist(), strict=True)):
+        geom = spec.worldbody.add_geom()
+        geom.name = f"tile_{k}"
+        geom.type = mujoco.mjtGeom.mjGEOM_BOX
+        geom.size = [half, half, TILE_HALF_THICKNESS]
+        geom.pos = [x, y, top - TILE_HALF_THICKNESS]
+        geom.contype = TILE_CONTACT_BIT
+        geom.conaffinity = 0
+        geom.condim = 1
+        geom.friction = [0.0, 0.0, 0.0]
+        geom.solref = [floor.timeconst, floor.dampratio]
+        geom.rgba = list(TILE_RGBA)
+        geom.group = 0
 
 
 def _add_box(spec: mujoco.MjSpec, box: Box) -> None:

@@ -188,7 +188,7 @@ def test_teleop_respects_speed_and_acceleration_limits_and_stays_near_the_origin
     du = np.diff(u, axis=0) / dt
     assert np.hypot(du[:, 0], du[:, 1]).max() <= C.MAX_LIN_ACC + 1e-6
     assert 0.25 < np.hypot(u[:, 0], u[:, 1]).mean() < 0.45  # Table 3.1: 0.31-0.40 m/s
-    assert max(radius) < 4.5  # inside the 12 m textured square
+    assert max(radius) < 4.5  # inside the 10 m tiled square of the stone preset
 
 
 def test_tipping_moment_of_a_horizontal_push_is_its_height_times_the_edge_cosine() -> None:

@@ -9,8 +9,14 @@ import numpy as np
 import pytest
 
 from canny_twin import constants as C
-from canny_twin.floors import FLOORS
-from canny_twin.model import ASSETS_DIR, Handles, build_model, wheel_traction_limit
+from canny_twin.floors import FLOORS, tile_tops
+from canny_twin.model import (
+    ASSETS_DIR,
+    TILE_CONTACT_BIT,
+    Handles,
+    build_model,
+    wheel_traction_limit,
+)
 from canny_twin.mount import design_mount, shell_inertia
 
 
@@ -103,8 +109,25 @@ def test_floor_sets_contact_softness_and_traction(floor):
     act = _id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, C.DRIVE_ACTUATORS[0])
     assert model.actuator_forcerange[act][1] == pytest.approx(wheel_traction_limit(preset))
     floor_geom = _id(model, mujoco.mjtObj.mjOBJ_GEOM, C.FLOOR_GEOM)
-    expected = mujoco.mjtGeom.mjGEOM_HFIELD if preset.textured else mujoco.mjtGeom.mjGEOM_PLANE
+    expected = mujoco.mjtGeom.mjGEOM_HFIELD if preset.heightfield else mujoco.mjtGeom.mjGEOM_PLANE
     assert model.geom_type[floor_geom] == expected
+    tiles = [g for g in range(model.ngeom) if (model.geom_contype[g] & TILE_CONTACT_BIT)]
+    if preset.tiled:  # frictionless boxes with the floor's softness, felt only by the wheels
+        centres, tops = tile_tops(preset)
+        assert len(tiles) == len(tops)
+        np.testing.assert_allclose(
+            model.geom_solref[tiles], np.tile([preset.timeconst, preset.dampratio], (len(tiles), 1))
+        )
+        assert (model.geom_condim[tiles] == 1).all() and (model.geom_conaffinity[tiles] == 0).all()
+        top = model.geom_pos[tiles, 2] + model.geom_size[tiles, 2]
+        np.testing.assert_allclose(np.sort(top), np.sort(tops), atol=1e-9)
+        assert np.abs(tops).max() <= preset.lippage
+        feel = [g for g in range(model.ngeom) if model.geom_conaffinity[g] & TILE_CONTACT_BIT]
+        assert sorted(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in feel) == [
+            f"wheel_{i}_collision" for i in range(3)
+        ]
+    else:
+        assert not tiles
 
 
 def test_xml_follows_menagerie_conventions():

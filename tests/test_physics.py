@@ -189,7 +189,7 @@ def _disturbance_rms(floor: str, speed: float = 0.3) -> float:
 def test_stone_excites_the_sensor_more_than_vinyl_at_the_same_speed():
     vinyl, stone = _disturbance_rms("vinyl"), _disturbance_rms("stone")
     assert vinyl > 0.05, "roller ripple must excite the shell on a smooth floor too"
-    assert stone > 1.2 * vinyl
+    assert stone > 1.1 * vinyl  # 1.21x: the tiles' steps and joints every 0.4 m
 
 
 def test_driving_executes_the_commanded_twist():
