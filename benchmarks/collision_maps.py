@@ -155,7 +155,9 @@ def train_model(
     if init is not None:
         model.load_state_dict(init.state_dict())
     source, count = patch_source(data, index, n, list(extra))
-    info = fcn.train(model, source, count, cfg)
+    info = fcn.train(
+        model, source, count, cfg, log=lambda s: print(f"  {arch} (n={n}): {s}", flush=True)
+    )
     if cache is not None:
         cache.parent.mkdir(parents=True, exist_ok=True)
         fcn.save_checkpoint(model, cache)
