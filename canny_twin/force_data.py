@@ -619,7 +619,7 @@ def generate_suite(
             results[name] = {**json.loads(manifest_path(path).read_text()), "skipped": True}
         else:
             jobs.append((name, frames, s, str(out)))
-    # longest first (a height field costs more per frame): the two workers finish together
+    # longest first (an uneven floor costs more per frame): the two workers finish together
     jobs.sort(key=lambda j: -j[1] * COST.get(SUITE[j[0]].floor, 1.0))
     total = sum(j[1] for j in jobs)
     bar = None

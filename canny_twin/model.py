@@ -3,7 +3,7 @@
 ``assets/canny.xml`` is the robot alone and ``assets/scene.xml`` puts it on a plain floor (the
 Menagerie split). Variants are never made by editing XML strings: :func:`build_spec` loads the
 scene with ``MjSpec.from_file`` and replaces the floor geom by the chosen :class:`Floor`
-(a plane or a height field with its contact softness and friction) and adds obstacles.
+(a plane, tile boxes or a height field, with its contact softness and friction) and adds obstacles.
 :class:`Handles` resolves every name of ``constants`` to ids once, so hot code indexes by id.
 """
 
