@@ -433,6 +433,10 @@ def main(argv: list[str] | None = None) -> dict:
         sc = scores_pr(preds[m], gts)
         for k, v in sc.items():
             res[f"{k}.{m}"] = v
+    # beside Eq. 4.3's maximum over the eight headings: their mean (not in the thesis)
+    mean_fused = [fcn.segment(dilated, maps[s][0], fuse="mean") for s in test_rooms]
+    for k, v in scores_pr(mean_fused, gts).items():
+        res[f"{k}.dilated_fcn_mean_fusion"] = v
 
     # segmentation time of a 100 x 100 map with 8 rotations, 2 threads (the machine's cores)
     occ100 = np.full((100, 100), UNKNOWN, dtype=np.float32)
@@ -600,6 +604,11 @@ def _print(res: dict) -> None:
             f"{m:14s} {100 * res[f'precision.{m}']:7.2f} {100 * res[f'recall.{m}']:7.2f} "
             f"{100 * res[f'ap.{m}']:7.2f}   {t[0]:.2f}/{t[1]:.2f}/{t[2]:.2f}"
         )
+    m = "dilated_fcn_mean_fusion"
+    print(
+        f"{'dilated, mean':14s} {100 * res[f'precision.{m}']:7.2f} {100 * res[f'recall.{m}']:7.2f} "
+        f"{100 * res[f'ap.{m}']:7.2f}   (the headings averaged instead of Eq. 4.3's maximum)"
+    )
     print(
         f"segment 100x100, 8 rotations: {res['segment_100_s']:.3f} s CPU (thesis 0.3118 s GPU); "
         f"patch-by-patch LeNet {res['segment_100_s.lenet_patch']:.1f} s (thesis 181.07 s)"
@@ -675,6 +684,9 @@ def stage(args: argparse.Namespace) -> list[tuple[str, str, str]]:
         t = THESIS[m]
         ours = "/".join(f"{100 * res[f'{k}.{m}']:.2f}" for k in ("precision", "recall", "ap"))
         rows.append((f"Table 4.1 {m} prec/recall/AP %", ours, f"{t[0]}/{t[1]}/{t[2]}"))
+    m = "dilated_fcn_mean_fusion"
+    ours = "/".join(f"{100 * res[f'{k}.{m}']:.2f}" for k in ("precision", "recall", "ap"))
+    rows.append(("dilated FCN, mean instead of Eq. 4.3's max over headings", ours, "not in thesis"))
     rows.append(
         (
             "segment 100x100, 8 rotations, s",

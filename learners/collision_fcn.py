@@ -460,10 +460,18 @@ def _probability(logits: torch.Tensor) -> torch.Tensor:
     return torch.softmax(logits, dim=1)[:, 1]
 
 
+FUSIONS = ("max", "mean")  # "max" is Eq. 4.3; "mean" is an alternative the benchmark reports
+
+
 def _fuse(
-    occupancy: np.ndarray, per_rotation: list[np.ndarray], restore_unknown: bool
+    occupancy: np.ndarray,
+    per_rotation: list[np.ndarray],
+    restore_unknown: bool,
+    fuse: str = "max",
 ) -> np.ndarray:
-    fused = np.maximum.reduce(per_rotation)
+    if fuse not in FUSIONS:
+        raise ValueError(f"fuse must be one of {FUSIONS}, got {fuse!r}")
+    fused = np.maximum.reduce(per_rotation) if fuse == "max" else np.mean(per_rotation, axis=0)
     if restore_unknown:
         fused = np.where(occupancy == np.float32(UNKNOWN), np.float32(UNKNOWN), fused)
     return fused.astype(np.float32)
@@ -538,14 +546,19 @@ def segment(
     *,
     rotations: int = ROTATIONS,
     restore_unknown: bool = True,
+    fuse: str = "max",
 ) -> np.ndarray:
-    """Collision map of a ternary occupancy map with the dilated FCN (Sec. 4.3.2, Eq. 4.3)."""
+    """Collision map of a ternary occupancy map with the dilated FCN (Sec. 4.3.2).
+
+    ``fuse`` combines the eight per-rotation maps: ``"max"`` takes the largest probability of
+    a cell, as Eq. 4.3 does; ``"mean"`` averages them (not in the thesis: a cell is then a
+    collision only if the headings agree, which the benchmark reports beside Eq. 4.3)."""
     if not isinstance(model, DilatedFCN):
         raise ValueError("segment() needs a DilatedFCN; use segment_patchwise/segment_upsampled")
     occupancy = validate_map(occupancy)
     needed = occupancy != np.float32(UNKNOWN) if restore_unknown else None
     per = segment_rotations(model, occupancy, rotations=rotations, needed=needed)
-    return _fuse(occupancy, per, restore_unknown)
+    return _fuse(occupancy, per, restore_unknown, fuse)
 
 
 def _lenet_rotations(

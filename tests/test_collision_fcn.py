@@ -85,6 +85,11 @@ def test_segmentation_fuses_by_maximum_and_restores_unknown() -> None:
     known = occ != 0.5
     np.testing.assert_allclose(out[known], np.maximum.reduce(per)[known], atol=1e-6)
     assert (out[~known] == 0.5).all()
+    mean = fcn.segment(model, occ, fuse="mean")
+    np.testing.assert_allclose(mean[known], np.mean(per, axis=0)[known], atol=1e-6)
+    assert (mean[known] <= out[known] + 1e-6).all() and (mean[~known] == 0.5).all()
+    with pytest.raises(ValueError, match="fuse"):
+        fcn.segment(model, occ, fuse="median")
 
 
 def test_lenet_patchwise_equals_patch_by_patch() -> None:

@@ -1,0 +1,129 @@
+"""Thesis-sized dilated FCN only: Table 4.1's dilated and occupancy rows and navigation.
+
+    python benchmarks/collision_full_dilated.py      # about 60 min on 2 CPU cores, minutes cached
+
+The full ``collision_maps.py`` run (every baseline, Fig. 4.6's seven networks, four retrainings
+from scratch) takes many hours on a 2-core CPU. This script runs the part that decides the
+chapter's targets at the thesis' size: the default 200,000-example dataset (generated once,
+shared with ``collision_maps.py`` under ``runs/collision_data/full``), the dilated FCN trained
+with the thesis recipe (10 epochs, cached there too), then on the test rooms precision, recall
+and AP of Eq. 4.3's maximum fusion, of the mean over headings, and of occupancy alone, and
+collisions per 100 planned paths (10 pairs in each test room). Writes
+``results/collision_full_dilated.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import collision_maps as B  # noqa: E402
+
+from canny_twin.collision_data import CollisionConfig, generate_dataset, load_dataset  # noqa: E402
+from canny_twin.learners import collision_fcn as fcn  # noqa: E402
+from canny_twin.mapping import ground_truth_map, occupancy_map, room_grid  # noqa: E402
+from canny_twin.rooms import generate_room, split_seeds  # noqa: E402
+
+EXAMPLES = 200_000
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", type=Path, default=B.REPO / "runs" / "collision_data")
+    parser.add_argument("--out", type=Path, default=B.RESULTS)
+    parser.add_argument("--nav-pairs", type=int, default=10, help="path pairs per test room")
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    data_dir = args.data / "full"  # the same folder as collision_maps.py's default run
+    t0 = time.perf_counter()
+    path = generate_dataset(data_dir, CollisionConfig(examples=EXAMPLES), seed=0, log=print)
+    manifest = json.loads((data_dir / "manifest.json").read_text())
+    res: dict = {"examples": EXAMPLES, "dataset": manifest["counts"]}
+    timing = data_dir / "generation_time.json"
+    if manifest["generation_s_this_run"] > 0.5:
+        timing.write_text(
+            json.dumps({"generation_s": time.perf_counter() - t0, "examples": EXAMPLES}) + "\n"
+        )
+    if timing.is_file():
+        res["generation_s"] = json.loads(timing.read_text())["generation_s"]
+    data = load_dataset(path)
+    tag = f"{manifest['sha256'][:12]}_s0"
+    index = data.select(split_seeds("train") + split_seeds("val"))
+    cfg = fcn.TrainConfig(epochs=fcn.EPOCHS, seed=0)
+    model, info = B.train_model(
+        "dilated_fcn", data, index, cfg, cache=data_dir / "models" / f"dilated_fcn_e10_{tag}.pt"
+    )
+    res["train_s"] = info["wall_s"]
+    res["train_examples_per_s"] = info["examples_per_s"]
+    res["epochs"] = cfg.epochs
+
+    preds: dict[str, list[np.ndarray]] = {"occupancy": [], "dilated_fcn": [], "mean_fusion": []}
+    gts, maps = [], []
+    for seed in split_seeds("test"):
+        room = generate_room(seed)
+        grid = room_grid(room)
+        occ = occupancy_map(room, grid)
+        maps.append((seed, occ, grid))
+        gts.append(ground_truth_map(room, grid))
+        preds["occupancy"].append(occ)
+        preds["dilated_fcn"].append(fcn.segment(model, occ))
+        preds["mean_fusion"].append(fcn.segment(model, occ, fuse="mean"))
+    for name, p in preds.items():
+        for k, v in B.scores_pr(p, gts).items():
+            res[f"{k}.{name}"] = v
+
+    rng = np.random.default_rng(0)
+    nav = {m: {"collisions": 0, "planned": 0, "reached": 0} for m in ("occupancy", "learned")}
+    for (seed, occ, grid), learned in zip(maps, preds["dilated_fcn"], strict=True):
+        out = B.navigation(seed, occ, learned, grid, args.nav_pairs, rng)
+        for m in nav:
+            for key in nav[m]:
+                nav[m][key] += out[m][key]
+    for m in nav:
+        res[f"nav_collisions_per_100.{m}"] = (
+            100.0 * nav[m]["collisions"] / max(nav[m]["planned"], 1)
+        )
+    res["nav_paths"] = nav["occupancy"]["planned"]
+    res["targets"] = {
+        "ap_dilated_ge_occupancy_plus_10": res["ap.dilated_fcn"] >= res["ap.occupancy"] + 0.10,
+        "recall_dilated_ge_0.8": res["recall.dilated_fcn"] >= 0.8,
+        "nav_learned_half_the_collisions": res["nav_collisions_per_100.learned"]
+        <= 0.5 * res["nav_collisions_per_100.occupancy"],
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    out = args.out / "collision_full_dilated.json"
+    tmp = out.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(res, indent=2, sort_keys=True) + "\n")
+    tmp.replace(out)
+    print(f"{'method':24s} {'prec':>7s} {'recall':>7s} {'AP':>7s}   thesis prec/recall/AP")
+    for name, label in (
+        ("occupancy", "occupancy"),
+        ("dilated_fcn", "dilated FCN (Eq. 4.3 max)"),
+        ("mean_fusion", "dilated FCN, mean"),
+    ):
+        t = B.THESIS.get(name)
+        thesis = f"{t[0]:.2f}/{t[1]:.2f}/{t[2]:.2f}" if t else "not in thesis"
+        print(
+            f"{label:24s} {100 * res[f'precision.{name}']:7.2f} {100 * res[f'recall.{name}']:7.2f}"
+            f" {100 * res[f'ap.{name}']:7.2f}   {thesis}"
+        )
+    print(
+        f"navigation collisions per 100 paths: occupancy "
+        f"{res['nav_collisions_per_100.occupancy']:.1f}, learned "
+        f"{res['nav_collisions_per_100.learned']:.1f} ({res['nav_paths']} paths each)"
+    )
+    print(f"training {res['train_s']:.0f} s; targets {res['targets']}")
+    return res
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
