@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import collision_maps as B  # noqa: E402
 
-from canny_twin.collision_data import CollisionConfig, generate_dataset, load_dataset  # noqa: E402
+from canny_twin.collision_data import load_dataset  # noqa: E402
 from canny_twin.learners import collision_fcn as fcn  # noqa: E402
 from canny_twin.mapping import ground_truth_map, occupancy_map, room_grid  # noqa: E402
 from canny_twin.rooms import generate_room, split_seeds  # noqa: E402
@@ -44,17 +43,8 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
     data_dir = args.data / "full"  # the same folder as collision_maps.py's default run
-    t0 = time.perf_counter()
-    path = generate_dataset(data_dir, CollisionConfig(examples=EXAMPLES), seed=0, log=print)
-    manifest = json.loads((data_dir / "manifest.json").read_text())
-    res: dict = {"examples": EXAMPLES, "dataset": manifest["counts"]}
-    timing = data_dir / "generation_time.json"
-    if manifest["generation_s_this_run"] > 0.5:
-        timing.write_text(
-            json.dumps({"generation_s": time.perf_counter() - t0, "examples": EXAMPLES}) + "\n"
-        )
-    if timing.is_file():
-        res["generation_s"] = json.loads(timing.read_text())["generation_s"]
+    path, manifest, generation_s, _ = B.dataset(data_dir, EXAMPLES, 0, log=print)
+    res: dict = {"examples": EXAMPLES, "dataset": manifest["counts"], "generation_s": generation_s}
     data = load_dataset(path)
     tag = f"{manifest['sha256'][:12]}_s0"
     index = data.select(split_seeds("train") + split_seeds("val"))
@@ -81,18 +71,9 @@ def main(argv: list[str] | None = None) -> dict:
         for k, v in B.scores_pr(p, gts).items():
             res[f"{k}.{name}"] = v
 
-    rng = np.random.default_rng(0)
-    nav = {m: {"collisions": 0, "planned": 0, "reached": 0} for m in ("occupancy", "learned")}
-    for (seed, occ, grid), learned in zip(maps, preds["dilated_fcn"], strict=True):
-        out = B.navigation(seed, occ, learned, grid, args.nav_pairs, rng)
-        for m in nav:
-            for key in nav[m]:
-                nav[m][key] += out[m][key]
-    for m in nav:
-        res[f"nav_collisions_per_100.{m}"] = (
-            100.0 * nav[m]["collisions"] / max(nav[m]["planned"], 1)
-        )
-    res["nav_paths"] = nav["occupancy"]["planned"]
+    res.update(
+        B.navigation_figures(maps, preds["dilated_fcn"], args.nav_pairs, np.random.default_rng(0))
+    )
     res["targets"] = {
         "ap_dilated_ge_occupancy_plus_10": res["ap.dilated_fcn"] >= res["ap.occupancy"] + 0.10,
         "recall_dilated_ge_0.8": res["recall.dilated_fcn"] >= 0.8,

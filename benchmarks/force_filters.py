@@ -275,12 +275,10 @@ def run(args: Args) -> dict:
         "nn_invalid_motion_le_5pct": res["invalid_impact_pct.nn.motion"] <= 5.0,
         "tdnn_update_le_30us": res["tdnn_update_us"] <= 30.0,
     }
-    if args.replay is not None:  # a fresh episode (seed not in the suite), every filter on it
+    if args.replay is not None:  # a fresh episode (seed not in the suite); resets the filters
         from canny_twin.force_replay import write_force_replay
 
         args.replay.parent.mkdir(parents=True, exist_ok=True)
-        for f in filters.values():
-            f.reset()
         summary = write_force_replay(
             args.replay, filters, floor="vinyl", seed=10_000 + args.seed,
             seconds=args.replay_seconds,
