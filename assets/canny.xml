@@ -19,7 +19,7 @@
       <!-- Body and shell collide with the world (bit 1) but never with the floor (contype and
            conaffinity 0), so a textured height field costs only the three wheel contacts. -->
       <default class="collision">
-        <geom group="3" contype="1" conaffinity="1" density="0"/>
+        <geom group="3" contype="1" conaffinity="1" density="0" friction="0.4 0.005 0.0001"/>
       </default>
       <!-- Wheels touch only the floor, through explicit frictionless contact pairs that the scene
            declares: they carry the weight and the roller ripple; traction is the drive

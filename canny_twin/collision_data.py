@@ -10,8 +10,9 @@ physics with its driving disturbances; nothing geometric decides it. The ground-
 (any robot geom touching a room geom) is stored beside each example for quality checks only.
 
 Example poses are map points with a heading: at a perceived collision the impact point the F/T
-reading gives (its line of action entering the hexagonal shell, :func:`perceived_impact`; the
-public code took the footprint's front point, robot radius 0.275 m) (label 1), and every second
+reading gives (its line of action entering the hexagonal shell, :func:`perceived_impact`), heading
+into the obstacle along the perceived force, as the public code turns the sensor's impact pose
+into a map pose (``rotate_impact``, flipped by pi) (label 1), and every second
 of free motion the front point and a random point inside the hexagonal footprint (label 0).
 Patches are cut from the stored maps when training
 (:func:`canny_twin.mapping.extract_patches`), so a dataset is small.
@@ -70,8 +71,9 @@ FORMAT = "canny-collisions/1"
 FORCE_THRESHOLD = 50.0  # N, tared |F|: driving at 0.4 m/s on vinyl stays below 30 N, impacts > 70
 KIND_FRONT, KIND_INSIDE, KIND_IMPACT = 0, 1, 2
 IMPACT_MODES = ("hexagon", "circle", "front")
+HEADING_MODES = ("impact", "robot")
 THESIS_EXAMPLES = 206_532
-GENERATOR = 4  # version of rooms, maps and drive loop; shards of another are regenerated
+GENERATOR = 5  # version of rooms, maps and drive loop; shards of another are regenerated
 
 
 @dataclass(frozen=True)
@@ -101,7 +103,8 @@ class CollisionConfig:
     the entry of the reading's line of action into the hexagonal shell (Eq. 3.3-3.4, exact
     hexagon; the circle where the line misses); ``"circle"`` the footprint circle point
     opposite to the horizontal force (the force's direction only, no torque); ``"front"`` the
-    footprint's front point (the public code's choice)."""
+    footprint's front point with the robot's heading (a geometric shortcut for comparison; the
+    public code used the sensor's impact pose, as ``"hexagon"`` does)."""
 
     impact_window: float = 0.2
     """After the threshold crossing the robot stops and the F/T readings of this long are
@@ -109,7 +112,18 @@ class CollisionConfig:
     rocking mode, so the impact's ringing averages out (the first reading alone puts the point
     5 cm off the true contact in the median, the average 1.3 cm)."""
 
+    heading: str = "impact"
+    """Heading of a positive example: ``"impact"`` the direction of the perceived force,
+    flipped so that it points from the shell into the obstacle (the public code's
+    ``rotate_impact`` + pi: a positive patch always looks at what it hit, head-on); ``"robot"``
+    the robot's heading at the impact. Negatives keep the robot's heading either way, as in
+    the public code. With the robot's heading an oblique hit teaches the network that a cell
+    seen at 45-90 deg to a border can be in collision, and Eq. 4.3's maximum over the 8
+    headings then marks the free cells in front of every border."""
+
     def __post_init__(self) -> None:
+        if self.heading not in HEADING_MODES:
+            raise ValueError(f"heading must be one of {HEADING_MODES}, got {self.heading!r}")
         if not (math.isfinite(self.impact_window) and self.impact_window >= 0.0):
             raise ValueError(f"impact_window must be >= 0 s, got {self.impact_window!r}")
         if self.impact not in IMPACT_MODES:
@@ -147,16 +161,30 @@ def impact_point(
     return np.array([pose[0] + radius * math.cos(a), pose[1] + radius * math.sin(a), pose[2]])
 
 
-def perceived_impact(twin, ft: np.ndarray, mode: str = "hexagon") -> np.ndarray:
+def impact_heading(pose: np.ndarray, ft: np.ndarray) -> float:
+    """World direction from the shell into the obstacle of a perceived collision: the reading's
+    horizontal force (it points away from the obstacle, in the robot frame) flipped, as the
+    public code's ``rotate_impact`` orientation + pi; the robot's heading if there is none."""
+    fx, fy = float(ft[0]), float(ft[1])
+    if math.hypot(fx, fy) <= 1e-9:
+        return float(pose[2])
+    return float(math.remainder(pose[2] + math.atan2(-fy, -fx), 2.0 * math.pi))
+
+
+def perceived_impact(
+    twin, ft: np.ndarray, mode: str = "hexagon", heading: str = "robot"
+) -> np.ndarray:
     """Map point (x, y, heading) of a perceived collision from the F/T reading ``ft`` (mode
-    ``"hexagon"`` or ``"circle"``, see :attr:`CollisionConfig.impact`).
+    ``"hexagon"`` or ``"circle"``, see :attr:`CollisionConfig.impact`; ``heading`` see
+    :attr:`CollisionConfig.heading`).
 
     ``"hexagon"``: where the reading's line of action enters the shell (the impact point the
     robot perceives, :func:`canny_twin.geometry.impact_point_hexagon`), in the world through the
     sensor's pose; where the line misses the side (a bottom entry, a noisy reading) the circle
-    point is used. The heading stays the robot's.
+    point is used.
     """
     pose = twin.base_pose()
+    yaw = impact_heading(pose, ft) if heading == "impact" else float(pose[2])
     if mode == "hexagon":
         hit = impact_point_hexagon(ft[:3], ft[3:])
         if hit.valid:
@@ -165,8 +193,9 @@ def perceived_impact(twin, ft: np.ndarray, mode: str = "hexagon") -> np.ndarray:
                 d.site_xpos[twin.ids.ft_site]
                 + d.xmat[twin.ids.tower_body].reshape(3, 3) @ hit.point
             )
-            return np.array([p[0], p[1], pose[2]])
-    return impact_point(pose, ft)
+            return np.array([p[0], p[1], yaw])
+    x, y, _ = impact_point(pose, ft)
+    return np.array([x, y, yaw])
 
 
 class _Contact:
@@ -237,17 +266,19 @@ def drive_room(
             step(cmd)
             f = read().ft
             if f[0] * f[0] + f[1] * f[1] + f[2] * f[2] > thr2:
-                pose = twin.base_pose()  # the example's heading: the robot's at the impact
+                pose = twin.base_pose()
                 gt.append(contact(twin.data)[0])
                 if config.impact == "front":
-                    poses.append(front_point(pose))
+                    poses.append(front_point(pose))  # the public code's point and heading
                 else:
                     total = f.copy()
                     for _ in range(window):  # stop; average the reading while the impact rings
                         step(stop)
                         total += read().ft
-                    point = perceived_impact(twin, total / (window + 1), config.impact)
-                    poses.append(np.array([point[0], point[1], pose[2]]))
+                    point = perceived_impact(
+                        twin, total / (window + 1), config.impact, config.heading
+                    )
+                    poses.append(point)
                 labels.append(1)
                 kinds.append(KIND_IMPACT)
                 runs.append(run)

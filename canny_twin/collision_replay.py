@@ -31,8 +31,9 @@ import rerun as rr
 from canny_twin import constants as C
 from canny_twin.collision_data import (
     FORCE_THRESHOLD,
+    CollisionConfig,
     hexagon_point,
-    impact_point,
+    perceived_impact,
 )
 from canny_twin.mapping import (
     UNKNOWN,
@@ -121,8 +122,9 @@ def write_collision_replay(
     collision map to show, or it is segmented with ``model`` (a dilated FCN) when given, or
     left out. A run starts at a random reachable pose, drives forward at ``drive_speed`` and
     ends when the tared |F| exceeds ``force_threshold`` (a positive example at the perceived
-    impact point) or after ``max_run`` s; free examples every second (front point and a point
-    inside the footprint), as :func:`canny_twin.collision_data.drive_room` collects them.
+    impact point, the reading averaged while stopped) or after ``max_run`` s; free examples
+    every second (front point and a point inside the footprint), as
+    :func:`canny_twin.collision_data.drive_room` collects them.
     """
     from canny_twin.replay import ReplayRecorder
 
@@ -143,7 +145,9 @@ def write_collision_replay(
     mask = reachable_poses_mask(room, grid)
     dirs = laser_directions()
     cmd = np.array([drive_speed, 0.0, 0.0])
-    every = round(1.0 / twin.control_dt)
+    config = CollisionConfig()  # the dataset's impact point and averaging window
+    every = round(config.negative_interval / twin.control_dt)
+    window = round(config.impact_window / twin.control_dt)
     steps = round(max_run / twin.control_dt)
     path = Path(path)
     events: dict[str, list[np.ndarray]] = {"collision": [], "free": []}
@@ -161,8 +165,14 @@ def write_collision_replay(
                 trail.append(np.r_[pose[:2], EVENT_HEIGHT])
                 force = float(math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]))
                 hit = force > force_threshold
-                if hit:
-                    events["collision"].append(impact_point(pose, f))
+                if hit:  # stop, average the ringing reading, as drive_room does
+                    total = f.copy()
+                    for _ in range(window):
+                        twin.step(np.zeros(3))
+                        total += twin.read().ft
+                    events["collision"].append(
+                        perceived_impact(twin, total / (window + 1), config.impact, config.heading)
+                    )
                 elif k % every == 0:
                     inside = hexagon_point(rng)
                     c, s = math.cos(pose[2]), math.sin(pose[2])

@@ -60,6 +60,12 @@ SHELL_LENGTH = 1.0  # public planning code: length 1 m
 SHELL_BOTTOM = 0.30  # shell lower edge above the floor, just above the base top plate
 SHELL_TOP = SHELL_BOTTOM + SHELL_LENGTH
 SHELL_MASS = 10.0  # public planning code: 10 kg
+# Sliding friction of the robot's collision geoms (acrylic shell, aluminium chassis; the collision
+# default of assets/canny.xml) and of room geoms (wood, laminate, painted walls: 0.25-0.5 and
+# 0.2-0.4 in friction tables). MuJoCo takes the larger of two geoms' values, so both are set:
+# its default of 1 is rubber on rubber and tilts the force of an oblique impact by up to 45 deg
+# off the surface normal, which is where collision examples take their heading from.
+CONTACT_FRICTION = 0.4
 # A flat face points forward: side faces have outward normals at 0, 60, ..., 300 degrees.
 SHELL_FACE_ANGLES = tuple(math.radians(60.0 * i) for i in range(6))
 SHELL_COM_HEIGHT = SHELL_BOTTOM + 0.5 * SHELL_LENGTH  # thin uniform tube: centre of the prism

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from canny_twin import constants as C
 from canny_twin.floors import Floor
 from canny_twin.model import build_spec
 from canny_twin.sensors import SensorNoise
@@ -114,6 +115,7 @@ class Room:
                 geom.contype = 1
                 geom.conaffinity = 1
                 geom.group = 0
+                geom.friction = [C.CONTACT_FRICTION, 0.005, 0.0001]
 
     def build_spec(self, *, floor: str | Floor = "vinyl") -> mujoco.MjSpec:
         """Canny's scene with this room's furniture added (compile it for a CannyTwin)."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from pathlib import Path
 
 import gymnasium as gym
@@ -13,11 +14,13 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from canny_twin.collision_data import (
+    FORCE_THRESHOLD,
     CollisionConfig,
     drive_room,
     generate_dataset,
     hexagon_point,
     load_dataset,
+    perceived_impact,
 )
 from canny_twin.envs import EnvRegistration, register_envs
 from canny_twin.rooms import small_room, table_room
@@ -133,3 +136,38 @@ def test_dataset_is_reproducible_resumable_and_checked(tmp_path: Path, monkeypat
     bad.write_bytes(a.read_bytes()[:1000])
     with pytest.raises(ValueError, match="truncated|corrupt"):
         load_dataset(bad)
+
+
+@pytest.mark.parametrize("yaw_deg", [-45.0, -120.0])
+def test_positive_heading_points_into_what_the_shell_hit(yaw_deg: float) -> None:
+    """Driving obliquely (45 and 30 deg off the normal) into the wall y = 0 of the table room:
+    the positive's heading is the perceived force flipped, so it turns from the approach
+    towards the wall's normal (-y); sliding friction (0.4) keeps it up to atan(0.4) = 22 deg
+    off, as it does the true contact force. The robot's own heading keeps the approach."""
+    twin = table_room().make_twin(seed=0)
+    yaw = math.radians(yaw_deg)
+    twin.reset(pose=(1.5, 0.6, yaw))  # clear of the table (y >= 1.1)
+    for _ in range(300):
+        twin.step(np.array([0.4, 0.0, 0.0]))
+        ft = twin.read().ft
+        if np.linalg.norm(ft[:3]) > FORCE_THRESHOLD:
+            break
+    else:
+        pytest.fail("the robot never perceived the wall")
+    total = ft.copy()
+    for _ in range(10):  # CollisionConfig.impact_window at 50 Hz
+        twin.step(np.zeros(3))
+        total += twin.read().ft
+    point = perceived_impact(twin, total / 11, "hexagon", "impact")
+    off = abs(math.degrees(math.remainder(point[2] + math.pi / 2, 2 * math.pi)))
+    approach = abs(yaw_deg + 90.0)
+    assert off < 0.5 * approach
+    assert point[1] < 0.1  # on the shell's wall side, at the wall
+    robot = perceived_impact(twin, total / 11, "hexagon", "robot")
+    assert robot[2] == pytest.approx(twin.base_pose()[2])
+    assert np.allclose(robot[:2], point[:2])
+
+
+def test_bad_heading_mode_raises() -> None:
+    with pytest.raises(ValueError, match="heading"):
+        CollisionConfig(heading="force")
