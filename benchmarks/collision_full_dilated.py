@@ -8,7 +8,7 @@ chapter's targets at the thesis' size: the default 200,000-example dataset (gene
 shared with ``collision_maps.py`` under ``runs/collision_data/full``), the dilated FCN trained
 with the thesis recipe (10 epochs, cached there too), then on the test rooms precision, recall
 and AP of Eq. 4.3's maximum fusion, of the mean over headings, and of occupancy alone, and
-collisions per 100 planned paths (10 pairs in each test room). Writes
+collisions per 100 planned paths (30 pairs tried in each test room). Writes
 ``results/collision_full_dilated.json``.
 """
 
@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=B.REPO / "runs" / "collision_data")
     parser.add_argument("--out", type=Path, default=B.RESULTS)
-    parser.add_argument("--nav-pairs", type=int, default=10, help="path pairs per test room")
+    parser.add_argument("--nav-pairs", type=int, default=30, help="path pairs per test room")
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)

@@ -15,9 +15,9 @@ thesis' numbers beside ours.
 
 ``--quick`` keeps the training recipe (SGD 0.025 halved per epoch, batches of 32, collision
 weight 2) but cuts the budgets (:data:`QUICK`): 8,000 examples instead of 200,000, 3 epochs
-instead of 10, Fig. 4.6 with n = 20, 40, 60 and 2 epochs, retraining warm-started from the
-trained model for 1 epoch on the new examples (x100) and as many old ones (the thesis retrained
-from scratch), navigation in 3 test rooms with 10 path pairs each. The dataset and every model
+instead of 10, Fig. 4.6 with n = 20, 40, 60, 80, 100 and 2 epochs, retraining warm-started from
+the trained model for 1 epoch on the new examples (x100) and as many old ones (the thesis retrained
+from scratch), navigation in the 9 test rooms with 10 path pairs each. The dataset and every model
 are cached under ``--data`` (keyed by the dataset's checksum), so a repeated run evaluates only.
 """
 
@@ -39,6 +39,7 @@ from canny_twin import constants as C
 from canny_twin.collision_data import (
     CollisionConfig,
     CollisionDataset,
+    RoomContact,
     drive_room,
     generate_dataset,
     load_dataset,
@@ -224,11 +225,13 @@ def follow(
     speed: float = 0.4,
     lookahead: float = 0.3,
     timeout: float = 40.0,
-    threshold: float = 50.0,
 ) -> tuple[bool, bool]:
     """Drive a path with an omnidirectional pure-pursuit follower at 0.4 m/s (DESIGN.md: the
-    thesis' path follower); returns (collided, reached). A collision is perceived by the F/T
-    threshold, as on the robot."""
+    thesis' path follower); returns (collided, reached). A collision is a ground-truth contact
+    of any robot geom with the room (the run ends there): the F/T threshold would also count
+    the follower's own turns and braking, which rock the shell past 50 N without touching
+    anything (15 of 22 threshold crossings in a check on the test rooms)."""
+    contact = RoomContact(twin.model, twin.ids.robot_bodies)
     steps = round(timeout / twin.control_dt)
     k = 0
     for _ in range(steps):
@@ -248,7 +251,7 @@ def follow(
         c, s = math.cos(yaw), math.sin(yaw)
         err = (heading - yaw + math.pi) % (2 * math.pi) - math.pi
         twin.step(np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1], 1.5 * err]))
-        if float(np.linalg.norm(twin.read().ft[:3])) > threshold:
+        if contact(twin.data)[0]:
             return True, False
     return False, False
 
@@ -351,9 +354,9 @@ QUICK = {  # the --quick budgets (the defaults are the thesis' recipe)
     "examples": 8_000,
     "epochs": 3,
     "fig4_6_epochs": 2,
-    "fig4_6_sizes": (20, 40, 60),
+    "fig4_6_sizes": (20, 40, 60, 80, 100),
     "retrain": "warm start: 1 epoch on the new examples (x100) and as many old ones",
-    "nav_rooms": 3,
+    "nav_rooms": 9,
     "nav_pairs": 10,
 }
 
@@ -632,6 +635,17 @@ def _print(res: dict) -> None:
     print(
         f"segment 100x100, 8 rotations: {res['segment_100_s']:.3f} s CPU (thesis 0.3118 s GPU); "
         f"patch-by-patch LeNet {res['segment_100_s.lenet_patch']:.1f} s (thesis 181.07 s)"
+    )
+    f46 = res["fig4_6"]
+    print(
+        "Fig. 4.6 example AP by patch size n "
+        + ", ".join(
+            f"{n}: {k:.2f}/{u:.2f}"
+            for n, k, u in zip(f46["n"], f46["known"], f46["unknown"], strict=True)
+        )
+        + f" (known/unknown rooms; occupancy {f46['occupancy_known']:.2f}/"
+        f"{f46['occupancy_unknown']:.2f}; thesis: above occupancy at every n, unknown rooms "
+        "drop beyond n = 40)"
     )
     print(
         f"retraining recall by new examples: {res['retrain_recall']} "

@@ -198,12 +198,14 @@ def perceived_impact(
     return np.array([x, y, yaw])
 
 
-class _Contact:
-    """Ground-truth contact between the robot's and the room's geoms (QA only)."""
+class RoomContact:
+    """Ground-truth contact between the robot's and the room's geoms (QA, navigation counts):
+    ``(touching, the first contact's x, y)``. Room geoms carry collision bit 1; the floor
+    (contype 0) and stone tiles (bit 2, wheels only) are not the room."""
 
     def __init__(self, model: mujoco.MjModel, robot_bodies: Sequence[int]) -> None:
         robot = np.isin(model.geom_bodyid, np.asarray(robot_bodies))
-        self.room = ~robot & (model.geom_contype > 0)
+        self.room = ~robot & ((model.geom_contype & 1) > 0)
 
     def __call__(self, data: mujoco.MjData) -> tuple[bool, np.ndarray | None]:
         for i in range(data.ncon):
@@ -245,7 +247,7 @@ def drive_room(
     grid = room_grid(room)
     mask = reachable_poses_mask(room, grid)
     twin = room.make_twin(floor=config.floor, seed=int(rng.integers(2**31)))
-    contact = _Contact(twin.model, twin.ids.robot_bodies)
+    contact = RoomContact(twin.model, twin.ids.robot_bodies)
     cmd = np.array([config.drive_speed, 0.0, 0.0])
     every = round(config.negative_interval / twin.control_dt)
     max_steps = round(config.max_run / twin.control_dt)

@@ -8,7 +8,7 @@ import numpy as np
 from gymnasium import spaces
 
 from canny_twin import constants as C
-from canny_twin.collision_data import FORCE_THRESHOLD, _Contact
+from canny_twin.collision_data import FORCE_THRESHOLD, RoomContact
 from canny_twin.envs.base import CannyEnv
 from canny_twin.mapping import reachable_poses_mask, room_grid, sample_free_poses
 from canny_twin.rooms import Room, generate_room
@@ -70,7 +70,7 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
             raise ValueError(f"force_threshold must be positive, got {force_threshold}")
         self.force_threshold = float(force_threshold)
         super().__init__(floor=floor, noise=noise, **kwargs)
-        self._contact = _Contact(self.twin.model, self.twin.ids.robot_bodies)
+        self._contact = RoomContact(self.twin.model, self.twin.ids.robot_bodies)
         self._grid = room_grid(self.room)
         self._free = reachable_poses_mask(self.room, self._grid)
         self._dirs = laser_directions()
