@@ -61,10 +61,12 @@ SHELL_BOTTOM = 0.30  # shell lower edge above the floor, just above the base top
 SHELL_TOP = SHELL_BOTTOM + SHELL_LENGTH
 SHELL_MASS = 10.0  # public planning code: 10 kg
 # Sliding friction of the robot's collision geoms (acrylic shell, aluminium chassis; the collision
-# default of assets/canny.xml) and of room geoms (wood, laminate, painted walls: 0.25-0.5 and
-# 0.2-0.4 in friction tables). MuJoCo takes the larger of two geoms' values, so both are set:
-# its default of 1 is rubber on rubber and tilts the force of an oblique impact by up to 45 deg
-# off the surface normal, which is where collision examples take their heading from.
+# default of assets/canny.xml) and of the furnished rooms' geoms (wood, laminate, painted walls:
+# 0.25-0.5 and 0.2-0.4 in friction tables). MuJoCo takes the larger of two geoms' values, so
+# both are set: its default of 1 is rubber on rubber and tilts the force of an oblique impact by
+# up to 45 deg off the surface normal, which is where collision examples take their heading
+# from. The hallway's walls and boxes (chapter 5, model.Box) keep MuJoCo's default: with 0.4
+# there too, PPO on CannyPush-v0 (seed 0, 150,000 steps) no longer learned to reach the goal.
 CONTACT_FRICTION = 0.4
 # A flat face points forward: side faces have outward normals at 0, 60, ..., 300 degrees.
 SHELL_FACE_ANGLES = tuple(math.radians(60.0 * i) for i in range(6))

@@ -135,7 +135,6 @@ def _add_box(spec: mujoco.MjSpec, box: Box) -> None:
     geom.contype = 1
     geom.conaffinity = 1
     geom.group = 0
-    geom.friction = [C.CONTACT_FRICTION, 0.005, 0.0001]
 
 
 def build_spec(
