@@ -198,6 +198,31 @@ def perceived_impact(
     return np.array([x, y, yaw])
 
 
+def stop_and_perceive(twin, ft: np.ndarray, config: CollisionConfig) -> np.ndarray:
+    """After a threshold crossing with reading ``ft``: stop, average the F/T reading over
+    ``config.impact_window`` while the impact rings, and return the perceived impact point
+    (x, y, heading) of ``config.impact`` and ``config.heading`` (not ``"front"``)."""
+    window = round(config.impact_window / twin.control_dt)
+    stop = np.zeros(3)
+    total = np.array(ft, dtype=np.float64)
+    for _ in range(window):
+        twin.step(stop)
+        total += twin.read().ft
+    return perceived_impact(twin, total / (window + 1), config.impact, config.heading)
+
+
+def free_points(pose: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """The two free examples of one sample of free motion at base ``pose``: the footprint's
+    front point and a uniform random point inside the hexagonal footprint, both with the
+    robot's heading (the public code's pair)."""
+    inside = hexagon_point(rng)
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    point = np.array(
+        [pose[0] + c * inside[0] - s * inside[1], pose[1] + s * inside[0] + c * inside[1], pose[2]]
+    )
+    return front_point(pose), point
+
+
 class RoomContact:
     """Ground-truth contact between the robot's and the room's geoms (QA, navigation counts):
     ``(touching, the first contact's x, y)``. Room geoms carry collision bit 1; the floor
@@ -252,8 +277,6 @@ def drive_room(
     every = round(config.negative_interval / twin.control_dt)
     max_steps = round(config.max_run / twin.control_dt)
     thr2 = config.force_threshold**2
-    window = round(config.impact_window / twin.control_dt)
-    stop = np.zeros(3)
     step, read = twin.step, twin.read
     poses, labels, kinds, runs, gt = [], [], [], [], []
     run = 0
@@ -271,16 +294,9 @@ def drive_room(
                 pose = twin.base_pose()
                 gt.append(contact(twin.data)[0])
                 if config.impact == "front":
-                    poses.append(front_point(pose))  # the public code's point and heading
+                    poses.append(front_point(pose))  # a shortcut: the robot's heading
                 else:
-                    total = f.copy()
-                    for _ in range(window):  # stop; average the reading while the impact rings
-                        step(stop)
-                        total += read().ft
-                    point = perceived_impact(
-                        twin, total / (window + 1), config.impact, config.heading
-                    )
-                    poses.append(point)
+                    poses.append(stop_and_perceive(twin, f, config))
                 labels.append(1)
                 kinds.append(KIND_IMPACT)
                 runs.append(run)
@@ -288,14 +304,7 @@ def drive_room(
             if k % every == 0:
                 pose = twin.base_pose()
                 touching = contact(twin.data)[0]
-                inside = hexagon_point(rng)
-                c, s = math.cos(pose[2]), math.sin(pose[2])
-                point = (
-                    pose[0] + c * inside[0] - s * inside[1],
-                    pose[1] + s * inside[0] + c * inside[1],
-                    pose[2],
-                )
-                poses += [front_point(pose), np.array(point)]
+                poses += list(free_points(pose, rng))
                 labels += [0, 0]
                 kinds += [KIND_FRONT, KIND_INSIDE]
                 runs += [run, run]

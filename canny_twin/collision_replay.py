@@ -32,13 +32,12 @@ from canny_twin import constants as C
 from canny_twin.collision_data import (
     FORCE_THRESHOLD,
     CollisionConfig,
-    hexagon_point,
-    perceived_impact,
+    free_points,
+    stop_and_perceive,
 )
 from canny_twin.mapping import (
     UNKNOWN,
     Grid,
-    front_point,
     ground_truth_map,
     occupancy_map,
     reachable_poses_mask,
@@ -147,7 +146,6 @@ def write_collision_replay(
     cmd = np.array([drive_speed, 0.0, 0.0])
     config = CollisionConfig()  # the dataset's impact point and averaging window
     every = round(config.negative_interval / twin.control_dt)
-    window = round(config.impact_window / twin.control_dt)
     steps = round(max_run / twin.control_dt)
     path = Path(path)
     events: dict[str, list[np.ndarray]] = {"collision": [], "free": []}
@@ -166,26 +164,9 @@ def write_collision_replay(
                 force = float(math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]))
                 hit = force > force_threshold
                 if hit:  # stop, average the ringing reading, as drive_room does
-                    total = f.copy()
-                    for _ in range(window):
-                        twin.step(np.zeros(3))
-                        total += twin.read().ft
-                    events["collision"].append(
-                        perceived_impact(twin, total / (window + 1), config.impact, config.heading)
-                    )
+                    events["collision"].append(stop_and_perceive(twin, f, config))
                 elif k % every == 0:
-                    inside = hexagon_point(rng)
-                    c, s = math.cos(pose[2]), math.sin(pose[2])
-                    events["free"].append(front_point(pose))
-                    events["free"].append(
-                        np.array(
-                            [
-                                pose[0] + c * inside[0] - s * inside[1],
-                                pose[1] + s * inside[0] + c * inside[1],
-                                pose[2],
-                            ]
-                        )
-                    )
+                    events["free"] += free_points(pose, rng)
                 rec.log_step(
                     twin.data,
                     scalars={"ft/force": force},
