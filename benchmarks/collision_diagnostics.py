@@ -1,0 +1,225 @@
+"""Diagnostics behind chapter 4's modelling choices (the figures the README and notes quote).
+
+    python benchmarks/collision_diagnostics.py                 # heading, then the two below
+    python benchmarks/collision_diagnostics.py --sections heading
+
+``heading`` (a minute, no model): drive runs in 3 train rooms as the dataset does; at each
+perceived collision, the angle between the true contact normal (MuJoCo's contact frame) and
+the positive's heading, from the impact (the perceived force flipped) and from the robot, for
+the contact friction of the twin (0.4) and MuJoCo's default (1).
+
+``fusion`` and ``navigation`` need the thesis-sized dilated FCN that
+``benchmarks/collision_full_dilated.py`` trains and caches (``--model`` picks a checkpoint):
+the precision of its Eq. 4.3 map at fixed recalls on the test rooms, where its most confident
+false positives lie, and the AP with the laser's occupied cells ranked first (a what-if, not
+the thesis' method); and, for the navigation check, how many F/T threshold crossings of the
+path follower touched nothing. Writes ``results/collision_diagnostics.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+from scipy import ndimage
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import collision_maps as B  # noqa: E402
+
+from canny_twin.collision_data import (  # noqa: E402
+    FORCE_THRESHOLD,
+    CollisionConfig,
+    RoomContact,
+    stop_and_perceive,
+)
+from canny_twin.learners import collision_fcn as fcn  # noqa: E402
+from canny_twin.mapping import (  # noqa: E402
+    ground_truth_map,
+    occupancy_map,
+    reachable_poses_mask,
+    room_grid,
+    sample_free_poses,
+)
+from canny_twin.rooms import generate_room, split_seeds  # noqa: E402
+
+SECTIONS = ("heading", "fusion", "navigation")
+
+
+def _contact_normal(twin, robot: np.ndarray, room: np.ndarray) -> float | None:
+    """World direction (rad) of the first robot-room contact's normal, robot into room."""
+    for i in range(twin.data.ncon):
+        c = twin.data.contact[i]
+        if robot[c.geom1] and room[c.geom2] or robot[c.geom2] and room[c.geom1]:
+            n = c.frame[:3] * (-1.0 if robot[c.geom2] else 1.0)  # the frame points geom1 -> 2
+            return math.atan2(n[1], n[0])
+    return None
+
+
+def heading_errors(friction: float, rooms: int = 3, runs: int = 40) -> dict[str, float]:
+    """Median and 90th percentile angle (deg) between the true contact normal and the impact
+    heading / the robot's heading, with every robot and room geom at ``friction``."""
+    config = CollisionConfig()
+    errors: dict[str, list[float]] = {"impact": [], "robot": []}
+    for seed in split_seeds("train")[:rooms]:
+        room = generate_room(seed)
+        grid = room_grid(room)
+        mask = reachable_poses_mask(room, grid)
+        rng = np.random.default_rng(seed)
+        twin = room.make_twin(floor=config.floor, seed=1)
+        m = twin.model
+        robot = np.isin(m.geom_bodyid, np.asarray(twin.ids.robot_bodies))
+        room_geoms = RoomContact(m, twin.ids.robot_bodies).room
+        m.geom_friction[(robot & ((m.geom_contype & 1) > 0)) | room_geoms, 0] = friction
+        cmd = np.array([config.drive_speed, 0.0, 0.0])
+        for _ in range(runs):
+            twin.reset(pose=tuple(float(v) for v in sample_free_poses(mask, grid, 1, rng)[0]))
+            for _ in range(round(config.max_run / twin.control_dt)):
+                twin.step(cmd)
+                f = twin.read().ft
+                if np.linalg.norm(f[:3]) > FORCE_THRESHOLD:
+                    normal = _contact_normal(twin, robot, room_geoms)
+                    yaw = twin.base_pose()[2]
+                    point = stop_and_perceive(twin, f, config)
+                    if normal is not None:
+                        for key, h in (("impact", point[2]), ("robot", yaw)):
+                            errors[key].append(abs(math.remainder(h - normal, 2 * math.pi)))
+                    break
+    out: dict[str, float] = {"collisions": len(errors["impact"])}
+    for key, e in errors.items():
+        deg = np.degrees(e)
+        out[f"{key}_median_deg"] = float(np.median(deg))
+        out[f"{key}_p90_deg"] = float(np.percentile(deg, 90))
+    return out
+
+
+def fusion(model: torch.nn.Module) -> dict:
+    """Precision at fixed recalls of the Eq. 4.3 map on the test rooms, the distance to the
+    nearest border (cells) of free cells scored above 0.99, and the what-if AP."""
+    scores, labels, occupied, dists = [], [], [], []
+    for seed in split_seeds("test"):
+        room = generate_room(seed)
+        grid = room_grid(room)
+        occ = occupancy_map(room, grid)
+        gt = ground_truth_map(room, grid)
+        pred = fcn.segment(model, occ)
+        keep = gt >= 0
+        scores.append(pred[keep])
+        labels.append(gt[keep] == 1)
+        occupied.append(occ[keep] == 1.0)
+        confident_free = (gt == 0) & (pred > 0.99)
+        dists.append(ndimage.distance_transform_edt(gt != 1)[confident_free])
+    s, y, o = np.concatenate(scores), np.concatenate(labels), np.concatenate(occupied)
+    d = np.rint(np.concatenate(dists)).astype(int)
+    order = np.argsort(-s, kind="stable")
+    tp = np.cumsum(y[order])
+    precision, recall = tp / np.arange(1, len(s) + 1), tp / y.sum()
+    at = {f"{r:.1f}": float(precision[np.searchsorted(recall, r)]) for r in (0.1, 0.5, 0.8, 0.9)}
+    return {
+        "precision_at_recall": at,
+        "confident_free_cells": int(len(d)),
+        "confident_free_by_distance": {str(k): int((d == k).sum()) for k in range(1, 9)},
+        "ap": B.average_precision(s, y),
+        "ap_occupied_first": B.average_precision(np.where(o, 1.0, s), y),
+    }
+
+
+def navigation_alarms(model: torch.nn.Module, pairs: int) -> dict[str, int]:
+    """The navigation check of collision_full_dilated.py, counting the F/T threshold crossings
+    the path follower would have reported as collisions, and how many of them touched."""
+    counts = {"crossings": 0, "touching": 0}
+    real_step = B.follow
+
+    def follow(twin, path_xy, **kw):
+        contact = RoomContact(twin.model, twin.ids.robot_bodies)
+        step = twin.step
+
+        def watched(cmd):
+            step(cmd)
+            if np.linalg.norm(twin.read().ft[:3]) > FORCE_THRESHOLD and not watched.done:
+                watched.done = True  # the first crossing ends a run on the robot
+                counts["crossings"] += 1
+                counts["touching"] += int(contact(twin.data)[0])
+
+        watched.done = False
+        twin.step = watched
+        try:
+            return real_step(twin, path_xy, **kw)
+        finally:
+            del twin.step
+
+    B.follow = follow
+    try:
+        maps, preds = [], []
+        for seed in split_seeds("test"):
+            room = generate_room(seed)
+            grid = room_grid(room)
+            occ = occupancy_map(room, grid)
+            maps.append((seed, occ, grid))
+            preds.append(fcn.segment(model, occ))
+        B.navigation_figures(maps, preds, pairs, np.random.default_rng(0))
+    finally:
+        B.follow = real_step
+    return counts
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sections", nargs="+", choices=SECTIONS, default=list(SECTIONS))
+    parser.add_argument("--model", type=Path, default=None, help="dilated FCN checkpoint")
+    parser.add_argument("--nav-pairs", type=int, default=30)
+    parser.add_argument("--out", type=Path, default=B.RESULTS)
+    args = parser.parse_args(argv)
+    torch.set_num_threads(2)
+    res: dict = {}
+    if "heading" in args.sections:
+        res["heading"] = {str(mu): heading_errors(mu) for mu in (0.4, 1.0)}
+        for mu, h in res["heading"].items():
+            print(
+                f"friction {mu}: {h['collisions']} collisions; heading off the contact normal, "
+                f"impact {h['impact_median_deg']:.1f} deg median ({h['impact_p90_deg']:.1f} "
+                f"p90), robot {h['robot_median_deg']:.1f} ({h['robot_p90_deg']:.1f})"
+            )
+    if {"fusion", "navigation"} & set(args.sections):
+        path = args.model
+        if path is None:
+            found = sorted(
+                (B.REPO / "runs/collision_data/full/models").glob("dilated_fcn_e10_*.pt")
+            )
+            path = max(found, key=lambda p: p.stat().st_mtime) if found else None
+        if path is None or not path.is_file():
+            raise SystemExit(
+                "no thesis-sized model: run benchmarks/collision_full_dilated.py first or "
+                "pass --model"
+            )
+        model = fcn.load_checkpoint(path)
+        res["model"] = str(path)
+        if "fusion" in args.sections:
+            res["fusion"] = fu = fusion(model)
+            print(
+                f"Eq. 4.3 map: precision at recall {fu['precision_at_recall']}; free cells above"
+                f" 0.99: {fu['confident_free_cells']}, by distance to the border (cells) "
+                f"{fu['confident_free_by_distance']}; AP {fu['ap']:.3f}, with occupied cells "
+                f"first {fu['ap_occupied_first']:.3f}"
+            )
+        if "navigation" in args.sections:
+            res["navigation"] = nav = navigation_alarms(model, args.nav_pairs)
+            print(
+                f"navigation: {nav['crossings']} F/T threshold crossings, "
+                f"{nav['touching']} of them touching the room"
+            )
+    args.out.mkdir(parents=True, exist_ok=True)
+    out = args.out / "collision_diagnostics.json"
+    tmp = out.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(res, indent=2, sort_keys=True) + "\n")
+    tmp.replace(out)
+    return res
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
