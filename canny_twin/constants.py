@@ -65,8 +65,9 @@ SHELL_MASS = 10.0  # public planning code: 10 kg
 # 0.25-0.5 and 0.2-0.4 in friction tables). MuJoCo takes the larger of two geoms' values, so
 # both are set: its default of 1 is rubber on rubber and tilts the force of an oblique impact by
 # up to 45 deg off the surface normal, which is where collision examples take their heading
-# from. The hallway's walls and boxes (chapter 5, model.Box) keep MuJoCo's default: with 0.4
-# there too, PPO on CannyPush-v0 (seed 0, 150,000 steps) no longer learned to reach the goal.
+# from. The hallway's walls and boxes (chapter 5, model.Box) keep MuJoCo's default, so chapter
+# 5's contacts are unchanged: in a one-off trial with 0.4 in model._add_box too (not kept),
+# `social_navigation.py --sections ppo` gave PPO success 0.00 instead of 1.00.
 CONTACT_FRICTION = 0.4
 # A flat face points forward: side faces have outward normals at 0, 60, ..., 300 degrees.
 SHELL_FACE_ANGLES = tuple(math.radians(60.0 * i) for i in range(6))
