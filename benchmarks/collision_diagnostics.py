@@ -1,19 +1,34 @@
 """Diagnostics behind chapter 4's modelling choices (the figures the README and notes quote).
 
-    python benchmarks/collision_diagnostics.py                 # heading, then the two below
+    python benchmarks/collision_diagnostics.py                 # all but oracle
     python benchmarks/collision_diagnostics.py --sections heading
+    python benchmarks/collision_diagnostics.py --sections oracle  # trains two proxies
 
 ``heading`` (a minute, no model): drive runs in 3 train rooms as the dataset does; at each
 perceived collision, the angle between the true contact normal (MuJoCo's contact frame) and
 the positive's heading, from the impact (the perceived force flipped) and from the robot, for
 the contact friction of the twin (0.4) and MuJoCo's default (1).
 
+``impact`` (half a minute, no model): the same kind of drive runs in 6 train rooms, with and
+without the removal of the shell's inertia (``CollisionConfig.inertia``): the distance of the
+perceived impact point from MuJoCo's true contact point, and where the positives fall against
+the ground truth (border cell, the free space in front of it, inside an object).
+
 ``fusion`` and ``navigation`` need the thesis-sized dilated FCN that
 ``benchmarks/collision_full_dilated.py`` trains and caches (``--model`` picks a checkpoint):
 the precision of its Eq. 4.3 map at fixed recalls on the test rooms, where its most confident
 false positives lie, and the AP with the laser's occupied cells ranked first (a what-if, not
 the thesis' method); and, for the navigation check, how many F/T threshold crossings of the
-path follower touched nothing. Writes ``results/collision_diagnostics.json``.
+path follower touched nothing.
+
+``oracle`` (about 40 min on 2 cores): what the perception noise of the impact point costs. Two
+proxy datasets of ``--oracle-examples`` examples from the same rooms and seed, one with the
+perceived impact points of the default data (``impact="hexagon"``), one with MuJoCo's true
+contact points and normals (``impact="contact"``, which no robot has); the dilated FCN trained
+on each with the thesis recipe; the test rooms' AP of Eq. 4.3's map from each, and where the
+positives lie against the ground truth (border, free, inside an object).
+
+Writes ``results/collision_diagnostics.json`` (sections not run keep their previous values).
 """
 
 from __future__ import annotations
@@ -36,6 +51,8 @@ from canny_twin.collision_data import (  # noqa: E402
     FORCE_THRESHOLD,
     CollisionConfig,
     RoomContact,
+    generate_dataset,
+    load_dataset,
     stop_and_perceive,
 )
 from canny_twin.learners import collision_fcn as fcn  # noqa: E402
@@ -48,7 +65,7 @@ from canny_twin.mapping import (  # noqa: E402
 )
 from canny_twin.rooms import generate_room, split_seeds  # noqa: E402
 
-SECTIONS = ("heading", "fusion", "navigation")
+SECTIONS = ("heading", "impact", "fusion", "navigation", "oracle")
 
 
 def _contact_normal(twin, robot: np.ndarray, room: np.ndarray) -> float | None:
@@ -81,11 +98,11 @@ def heading_errors(friction: float, rooms: int = 3, runs: int = 40) -> dict[str,
             twin.reset(pose=tuple(float(v) for v in sample_free_poses(mask, grid, 1, rng)[0]))
             for _ in range(round(config.max_run / twin.control_dt)):
                 twin.step(cmd)
-                f = twin.read().ft
-                if np.linalg.norm(f[:3]) > FORCE_THRESHOLD:
+                reading = twin.read()
+                if np.linalg.norm(reading.ft[:3]) > FORCE_THRESHOLD:
                     normal = _contact_normal(twin, robot, room_geoms)
                     yaw = twin.base_pose()[2]
-                    point = stop_and_perceive(twin, f, config)
+                    point = stop_and_perceive(twin, reading, config)
                     if normal is not None:
                         for key, h in (("impact", point[2]), ("robot", yaw)):
                             errors[key].append(abs(math.remainder(h - normal, 2 * math.pi)))
@@ -96,6 +113,44 @@ def heading_errors(friction: float, rooms: int = 3, runs: int = 40) -> dict[str,
         out[f"{key}_median_deg"] = float(np.median(deg))
         out[f"{key}_p90_deg"] = float(np.percentile(deg, 90))
     return out
+
+
+def impact_cells(inertia: bool, rooms: int = 6, runs: int = 40) -> dict[str, float]:
+    """Perceived impact points against the true contact (cm) and the ground-truth labels of
+    their cells, with or without the removal of the shell's inertia."""
+    config = CollisionConfig(inertia=inertia)
+    errors, labels = [], []
+    for seed in split_seeds("train")[:rooms]:
+        room = generate_room(seed)
+        grid = room_grid(room)
+        gt = ground_truth_map(room, grid)
+        mask = reachable_poses_mask(room, grid)
+        rng = np.random.default_rng(seed)
+        twin = room.make_twin(floor=config.floor, seed=1)
+        contact = RoomContact(twin.model, twin.ids.robot_bodies)
+        cmd = np.array([config.drive_speed, 0.0, 0.0])
+        for _ in range(runs):
+            twin.reset(pose=tuple(float(v) for v in sample_free_poses(mask, grid, 1, rng)[0]))
+            for _ in range(round(config.max_run / twin.control_dt)):
+                twin.step(cmd)
+                reading = twin.read()
+                if np.linalg.norm(reading.ft[:3]) > FORCE_THRESHOLD:
+                    truth = contact.pose(twin.data)
+                    point = stop_and_perceive(twin, reading, config)
+                    if truth is not None:
+                        errors.append(100.0 * np.linalg.norm(point[:2] - truth[:2]))
+                        r, c = grid.to_cell(point[None, :2])[0]
+                        labels.append(gt[r, c])
+                    break
+    e, lab = np.asarray(errors), np.asarray(labels)
+    return {
+        "collisions": len(e),
+        "error_median_cm": float(np.median(e)),
+        "error_p90_cm": float(np.percentile(e, 90)),
+        "in_border": float(np.mean(lab == 1)),
+        "in_free": float(np.mean(lab == 0)),
+        "inside": float(np.mean(lab == -1)),
+    }
 
 
 def fusion(model: torch.nn.Module) -> dict:
@@ -168,15 +223,69 @@ def navigation_alarms(model: torch.nn.Module, pairs: int) -> dict[str, int]:
     return counts
 
 
+def positive_cells(data) -> dict[str, float]:
+    """Fractions of the positives whose cell is a ground-truth border, free or unlabelled."""
+    counts = {"border": 0, "free": 0, "unlabelled": 0}
+    pos = data.examples["label"] == 1
+    for room in np.unique(data.examples["room"]):
+        sel = pos & (data.examples["room"] == room)
+        grid, gt = data.grids[int(room)], data.ground_truth[int(room)]
+        rc = grid.to_cell(data.examples["pose"][sel, :2])
+        lab = gt[np.clip(rc[:, 0], 0, grid.rows - 1), np.clip(rc[:, 1], 0, grid.cols - 1)]
+        counts["border"] += int((lab == 1).sum())
+        counts["free"] += int((lab == 0).sum())
+        counts["unlabelled"] += int((lab == -1).sum())
+    total = max(sum(counts.values()), 1)
+    return {k: v / total for k, v in counts.items()}
+
+
+def oracle(examples: int, data_root: Path) -> dict:
+    """Test-room AP of the dilated FCN trained on perceived vs true impact points."""
+    from canny_twin.learners.collision_fcn import EPOCHS, TrainConfig
+
+    tests = []
+    for seed in split_seeds("test"):
+        room = generate_room(seed)
+        grid = room_grid(room)
+        tests.append((occupancy_map(room, grid), ground_truth_map(room, grid)))
+    out: dict = {"examples": examples, "epochs": EPOCHS}
+    for mode in ("hexagon", "contact"):
+        folder = data_root / f"oracle_{mode}_{examples}"
+        path = generate_dataset(folder, CollisionConfig(examples=examples, impact=mode), seed=0)
+        data = load_dataset(path)
+        index = data.select(split_seeds("train") + split_seeds("val"))
+        model, info = B.train_model(
+            "dilated_fcn",
+            data,
+            index,
+            TrainConfig(epochs=EPOCHS, seed=0),
+            cache=folder / "models" / f"dilated_fcn_e{EPOCHS}.pt",
+        )
+        scores = B.scores_pr([fcn.segment(model, occ) for occ, _ in tests], [g for _, g in tests])
+        out[mode] = {**scores, "positives": positive_cells(data), "train_s": info["wall_s"]}
+        print(
+            f"oracle {mode}: AP {scores['ap']:.3f}, precision {scores['precision']:.3f}, recall "
+            f"{scores['recall']:.3f}; positives {out[mode]['positives']}",
+            flush=True,
+        )
+    occ_scores = B.scores_pr([occ for occ, _ in tests], [g for _, g in tests])
+    out["ap_occupancy"] = occ_scores["ap"]
+    return out
+
+
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sections", nargs="+", choices=SECTIONS, default=list(SECTIONS))
+    parser.add_argument("--sections", nargs="+", choices=SECTIONS, default=list(SECTIONS[:4]))
     parser.add_argument("--model", type=Path, default=None, help="dilated FCN checkpoint")
     parser.add_argument("--nav-pairs", type=int, default=30)
+    parser.add_argument("--oracle-examples", type=int, default=40_000)
     parser.add_argument("--out", type=Path, default=B.RESULTS)
     args = parser.parse_args(argv)
     torch.set_num_threads(2)
-    res: dict = {}
+    out = args.out / "collision_diagnostics.json"
+    res: dict = json.loads(out.read_text()) if out.is_file() else {}
+    if "oracle" in args.sections:
+        res["oracle"] = oracle(args.oracle_examples, B.REPO / "runs" / "collision_data")
     if "heading" in args.sections:
         res["heading"] = {str(mu): heading_errors(mu) for mu in (0.4, 1.0)}
         for mu, h in res["heading"].items():
@@ -184,6 +293,17 @@ def main(argv: list[str] | None = None) -> dict:
                 f"friction {mu}: {h['collisions']} collisions; heading off the contact normal, "
                 f"impact {h['impact_median_deg']:.1f} deg median ({h['impact_p90_deg']:.1f} "
                 f"p90), robot {h['robot_median_deg']:.1f} ({h['robot_p90_deg']:.1f})"
+            )
+    if "impact" in args.sections:
+        res["impact"] = {
+            name: impact_cells(inertia) for name, inertia in (("raw", False), ("inertia", True))
+        }
+        for name, h in res["impact"].items():
+            print(
+                f"impact points, {name}: {h['collisions']} collisions, {h['error_median_cm']:.1f}"
+                f" cm from the true contact median ({h['error_p90_cm']:.1f} p90); in the border "
+                f"cell {h['in_border']:.2f}, in front of it {h['in_free']:.2f}, inside "
+                f"{h['inside']:.2f}"
             )
     if {"fusion", "navigation"} & set(args.sections):
         path = args.model
@@ -214,7 +334,6 @@ def main(argv: list[str] | None = None) -> dict:
                 f"{nav['touching']} of them touching the room"
             )
     args.out.mkdir(parents=True, exist_ok=True)
-    out = args.out / "collision_diagnostics.json"
     tmp = out.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(res, indent=2, sort_keys=True) + "\n")
     tmp.replace(out)

@@ -1,6 +1,7 @@
-"""Thesis-sized dilated FCN only: Table 4.1's dilated and occupancy rows and navigation.
+"""Thesis-sized Table 4.1 (all four methods) and navigation.
 
-    python benchmarks/collision_full_dilated.py      # about 60 min on 2 CPU cores, minutes cached
+    python benchmarks/collision_full_dilated.py                 # about 90 min on 2 CPU cores
+    python benchmarks/collision_full_dilated.py --no-baselines  # the dilated FCN only
 
 The full ``collision_maps.py`` run (every baseline, Fig. 4.6's seven networks, four retrainings
 from scratch) takes many hours on a 2-core CPU. This script runs the part that decides the
@@ -8,8 +9,10 @@ chapter's targets at the thesis' size: the default 200,000-example dataset (gene
 shared with ``collision_maps.py`` under ``runs/collision_data/full``), the dilated FCN trained
 with the thesis recipe (10 epochs, cached there too), then on the test rooms precision, recall
 and AP of Eq. 4.3's maximum fusion, of the mean over headings, and of occupancy alone, and
-collisions per 100 planned paths (30 pairs tried in each test room). Writes
-``results/collision_full_dilated.json``.
+collisions per 100 planned paths (30 pairs tried in each test room). Unless ``--no-baselines``,
+also the original LeNet trained with the same recipe and data (cached too), segmented patch by
+patch (``lenet_patch``) and fully convolutionally with bilinear upsampling (``fcn_upsample``),
+as in the thesis one network serves both rows. Writes ``results/collision_full_dilated.json``.
 """
 
 from __future__ import annotations
@@ -40,6 +43,9 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--out", type=Path, default=B.RESULTS)
     parser.add_argument("--nav-pairs", type=int, default=30, help="path pairs per test room")
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument(
+        "--no-baselines", action="store_true", help="skip the thesis-sized LeNet rows"
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
     data_dir = args.data / "full"  # the same folder as collision_maps.py's default run
@@ -55,8 +61,16 @@ def main(argv: list[str] | None = None) -> dict:
     res["train_s"] = info["wall_s"]
     res["train_examples_per_s"] = info["examples_per_s"]
     res["epochs"] = cfg.epochs
+    lenet = None
+    if not args.no_baselines:
+        lenet, info = B.train_model(
+            "lenet", data, index, cfg, cache=data_dir / "models" / f"lenet_e10_{tag}.pt"
+        )
+        res["train_s.lenet"] = info["wall_s"]
 
-    preds: dict[str, list[np.ndarray]] = {"occupancy": [], "dilated_fcn": [], "mean_fusion": []}
+    names = ["occupancy", "dilated_fcn", "mean_fusion"]
+    names += [] if lenet is None else ["lenet_patch", "fcn_upsample"]
+    preds: dict[str, list[np.ndarray]] = {name: [] for name in names}
     gts, maps = [], []
     for seed in split_seeds("test"):
         room = generate_room(seed)
@@ -67,6 +81,9 @@ def main(argv: list[str] | None = None) -> dict:
         preds["occupancy"].append(occ)
         preds["dilated_fcn"].append(fcn.segment(model, occ))
         preds["mean_fusion"].append(fcn.segment(model, occ, fuse="mean"))
+        if lenet is not None:
+            preds["lenet_patch"].append(fcn.segment_patchwise(lenet, occ))
+            preds["fcn_upsample"].append(fcn.segment_upsampled(lenet, occ))
     for name, p in preds.items():
         for k, v in B.scores_pr(p, gts).items():
             res[f"{k}.{name}"] = v
@@ -86,11 +103,16 @@ def main(argv: list[str] | None = None) -> dict:
     tmp.write_text(json.dumps(res, indent=2, sort_keys=True) + "\n")
     tmp.replace(out)
     print(f"{'method':24s} {'prec':>7s} {'recall':>7s} {'AP':>7s}   thesis prec/recall/AP")
-    for name, label in (
-        ("occupancy", "occupancy"),
-        ("dilated_fcn", "dilated FCN (Eq. 4.3 max)"),
-        ("mean_fusion", "dilated FCN, mean"),
-    ):
+    labels = {
+        "occupancy": "occupancy",
+        "lenet_patch": "LeNet patch",
+        "fcn_upsample": "FCN LeNet + upsample",
+        "dilated_fcn": "dilated FCN (Eq. 4.3 max)",
+        "mean_fusion": "dilated FCN, mean",
+    }
+    for name, label in labels.items():
+        if name not in preds:
+            continue
         t = B.THESIS.get(name)
         thesis = f"{t[0]:.2f}/{t[1]:.2f}/{t[2]:.2f}" if t else "not in thesis"
         print(

@@ -10,7 +10,8 @@ physics with its driving disturbances; nothing geometric decides it. The ground-
 (any robot geom touching a room geom) is stored beside each example for quality checks only.
 
 Example poses are map points with a heading: at a perceived collision the impact point the F/T
-reading gives (its line of action entering the hexagonal shell, :func:`perceived_impact`), heading
+reading gives (its line of action entering the hexagonal shell, :func:`perceived_impact`, after
+the shell's inertial wrench, measured by the IMU, is removed: :func:`external_wrench`), heading
 into the obstacle along the perceived force, as the public code turns the sensor's impact pose
 into a map pose (``rotate_impact``, flipped by pi) (label 1), and every second
 of free motion the front point and a random point inside the hexagonal footprint (label 0).
@@ -70,10 +71,10 @@ from canny_twin.rooms import N_ROOMS, Room, generate_room, split_seeds
 FORMAT = "canny-collisions/1"
 FORCE_THRESHOLD = 50.0  # N, tared |F|: driving at 0.4 m/s on vinyl stays below 30 N, impacts > 70
 KIND_FRONT, KIND_INSIDE, KIND_IMPACT = 0, 1, 2
-IMPACT_MODES = ("hexagon", "circle", "front")
+IMPACT_MODES = ("hexagon", "circle", "front", "contact")
 HEADING_MODES = ("impact", "robot")
 THESIS_EXAMPLES = 206_532
-GENERATOR = 5  # version of rooms, maps and drive loop; shards of another are regenerated
+GENERATOR = 6  # version of rooms, maps and drive loop; shards of another are regenerated
 
 
 @dataclass(frozen=True)
@@ -101,16 +102,29 @@ class CollisionConfig:
     impact: str = "hexagon"
     """Where a positive example lies: ``"hexagon"`` the impact point the F/T sensor perceives,
     the entry of the reading's line of action into the hexagonal shell (Eq. 3.3-3.4, exact
-    hexagon; the circle where the line misses); ``"circle"`` the footprint circle point
-    opposite to the horizontal force (the force's direction only, no torque); ``"front"`` the
-    footprint's front point with the robot's heading (a geometric shortcut for comparison; the
-    public code used the sensor's impact pose, as ``"hexagon"`` does)."""
+    hexagon; the hexagon's edge in the force's direction where the line misses); ``"circle"``
+    the footprint circle point opposite to the horizontal force (the force's direction only, no
+    torque); ``"front"`` the footprint's front point with the robot's heading (a geometric
+    shortcut for comparison; the public code used the sensor's impact pose, as ``"hexagon"``
+    does); ``"contact"`` MuJoCo's
+    true contact point, headed along the true contact normal (an oracle no robot has: it
+    measures what the perception noise of ``"hexagon"`` costs the learned map; a threshold
+    crossing that touched nothing falls back to ``"hexagon"``)."""
 
     impact_window: float = 0.2
     """After the threshold crossing the robot stops and the F/T readings of this long are
     averaged before the impact point is computed, s: about one period of the mount's 5 Hz
-    rocking mode, so the impact's ringing averages out (the first reading alone puts the point
-    5 cm off the true contact in the median, the average 1.3 cm)."""
+    rocking mode, so the impact's ringing averages out (the distance to the true contact:
+    ``benchmarks/collision_diagnostics.py --sections impact``)."""
+
+    inertia: bool = True
+    """Remove the shell's inertial wrench from the averaged reading before the impact point is
+    computed (:func:`external_wrench`, from the IMU's averaged acceleration). The robot brakes
+    hard against the obstacle, and the 10 kg shell's inertia then adds a force at its centre
+    of mass that moves the line of action off the contact: without it 18 % of the positives
+    of 233 collisions in 6 train rooms lay in the free cell in front of what was hit, with it
+    12 %; 83 % instead of 77 % lie in the border cell that was hit
+    (``benchmarks/collision_diagnostics.py --sections impact``)."""
 
     heading: str = "impact"
     """Heading of a positive example: ``"impact"`` the direction of the perceived force,
@@ -148,15 +162,25 @@ def hexagon_point(
             return p
 
 
+def hexagon_radius(local: float) -> float:
+    """Distance from the centre to the hexagonal footprint's edge in direction ``local`` (rad,
+    robot frame; a face forward)."""
+    off = math.remainder(local - C.SHELL_FACE_ANGLES[0], math.pi / 3.0)
+    return C.SHELL_INRADIUS / math.cos(off)
+
+
 def impact_point(
-    pose: np.ndarray, ft: np.ndarray, radius: float = C.SHELL_CIRCUMRADIUS
+    pose: np.ndarray, ft: np.ndarray, radius: float | None = C.SHELL_CIRCUMRADIUS
 ) -> np.ndarray:
-    """Perceived impact point (x, y, heading) of a collision: on the footprint circle, on the
-    side the horizontal force comes from (the reading's F_x, F_y point away from the obstacle;
-    thesis Eq. 3.5 on a cylinder); the heading stays the robot's."""
+    """Perceived impact point (x, y, heading) of a collision: on the footprint circle of
+    ``radius`` (``None``: the hexagonal footprint's edge), on the side the horizontal force
+    comes from (the reading's F_x, F_y point away from the obstacle; thesis Eq. 3.5 on a
+    cylinder); the heading stays the robot's."""
     fx, fy = float(ft[0]), float(ft[1])
     norm = math.hypot(fx, fy)
     local = math.atan2(-fy, -fx) if norm > 1e-9 else 0.0
+    if radius is None:
+        radius = hexagon_radius(local)
     a = pose[2] + local
     return np.array([pose[0] + radius * math.cos(a), pose[1] + radius * math.sin(a), pose[2]])
 
@@ -180,8 +204,9 @@ def perceived_impact(
 
     ``"hexagon"``: where the reading's line of action enters the shell (the impact point the
     robot perceives, :func:`canny_twin.geometry.impact_point_hexagon`), in the world through the
-    sensor's pose; where the line misses the side (a bottom entry, a noisy reading) the circle
-    point is used.
+    sensor's pose; where the line misses the side (a bottom entry, a noisy reading) the edge of
+    the hexagonal footprint in the horizontal force's direction (the circle through its corners
+    would put the point up to 3.7 cm beyond a face, inside what was hit).
     """
     pose = twin.base_pose()
     yaw = impact_heading(pose, ft) if heading == "impact" else float(pose[2])
@@ -194,21 +219,46 @@ def perceived_impact(
                 + d.xmat[twin.ids.tower_body].reshape(3, 3) @ hit.point
             )
             return np.array([p[0], p[1], yaw])
-    x, y, _ = impact_point(pose, ft)
+    radius = C.SHELL_CIRCUMRADIUS if mode == "circle" else None
+    x, y, _ = impact_point(pose, ft, radius)
     return np.array([x, y, yaw])
 
 
-def stop_and_perceive(twin, ft: np.ndarray, config: CollisionConfig) -> np.ndarray:
-    """After a threshold crossing with reading ``ft``: stop, average the F/T reading over
-    ``config.impact_window`` while the impact rings, and return the perceived impact point
+def external_wrench(ft: np.ndarray, imu_acc: np.ndarray) -> np.ndarray:
+    """The external wrench on the shell from a tared F/T reading and the IMU's specific force,
+    both in the robot frame (their axes coincide): Newton on a rigid shell of mass m with its
+    centre of mass c above the sensor, accelerating with the base (a = IMU - g), reads
+    F = F_ext - m a and tau = tau_ext - c x m a, so F_ext = F + m a, tau_ext = tau + m c x a.
+
+    The shell rocks on its compliant mount, so this holds for readings averaged over about a
+    period of the rocking mode (as :func:`stop_and_perceive` does), not for single samples.
+    """
+    ft = np.asarray(ft, dtype=np.float64)
+    a = np.asarray(imu_acc, dtype=np.float64) - np.array([0.0, 0.0, C.GRAVITY])
+    inertial = C.SHELL_MASS * a
+    lever = np.array([0.0, 0.0, C.SHELL_COM_ABOVE_SENSOR])
+    return np.r_[ft[:3] + inertial, ft[3:] + np.cross(lever, inertial)]
+
+
+def stop_and_perceive(twin, reading, config: CollisionConfig) -> np.ndarray:
+    """After a threshold crossing with ``reading`` (a :class:`~canny_twin.twin.Reading`): stop,
+    average the F/T and IMU readings over ``config.impact_window`` while the impact rings,
+    remove the shell's inertia (``config.inertia``) and return the perceived impact point
     (x, y, heading) of ``config.impact`` and ``config.heading`` (not ``"front"``)."""
     window = round(config.impact_window / twin.control_dt)
     stop = np.zeros(3)
-    total = np.array(ft, dtype=np.float64)
+    ft = np.array(reading.ft, dtype=np.float64)
+    acc = np.array(reading.imu_acc, dtype=np.float64)
     for _ in range(window):
         twin.step(stop)
-        total += twin.read().ft
-    return perceived_impact(twin, total / (window + 1), config.impact, config.heading)
+        r = twin.read()
+        ft += r.ft
+        acc += r.imu_acc
+    ft /= window + 1
+    if config.inertia:
+        ft = external_wrench(ft, acc / (window + 1))
+    mode = "hexagon" if config.impact == "contact" else config.impact
+    return perceived_impact(twin, ft, mode, config.heading)
 
 
 def free_points(pose: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -238,6 +288,15 @@ class RoomContact:
             if self.room[c.geom1] != self.room[c.geom2]:
                 return True, c.pos[:2].copy()
         return False, None
+
+    def pose(self, data: mujoco.MjData) -> np.ndarray | None:
+        """The first contact's (x, y, heading of its normal from the robot into the room)."""
+        for i in range(data.ncon):
+            c = data.contact[i]
+            if self.room[c.geom1] != self.room[c.geom2]:
+                n = c.frame[:2] * (1.0 if self.room[c.geom2] else -1.0)  # frame: geom1 -> 2
+                return np.array([c.pos[0], c.pos[1], math.atan2(n[1], n[0])])
+        return None
 
 
 def _restart(twin, state: np.ndarray | None, pose: np.ndarray) -> None:
@@ -289,14 +348,19 @@ def drive_room(
             mujoco.mj_getState(twin.model, twin.data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
         for k in range(1, max_steps + 1):
             step(cmd)
-            f = read().ft
+            reading = read()
+            f = reading.ft
             if f[0] * f[0] + f[1] * f[1] + f[2] * f[2] > thr2:
                 pose = twin.base_pose()
                 gt.append(contact(twin.data)[0])
+                true_pose = contact.pose(twin.data) if config.impact == "contact" else None
                 if config.impact == "front":
                     poses.append(front_point(pose))  # a shortcut: the robot's heading
+                elif true_pose is not None:
+                    poses.append(true_pose)
+                    stop_and_perceive(twin, reading, config)  # the same stop as the others
                 else:
-                    poses.append(stop_and_perceive(twin, f, config))
+                    poses.append(stop_and_perceive(twin, reading, config))
                 labels.append(1)
                 kinds.append(KIND_IMPACT)
                 runs.append(run)

@@ -158,13 +158,14 @@ def write_collision_replay(
             twin.reset(pose=tuple(float(v) for v in sample_free_poses(mask, grid, 1, rng)[0]))
             for k in range(1, steps + 1):
                 twin.step(cmd)
-                f = twin.read().ft
+                reading = twin.read()
+                f = reading.ft
                 pose = twin.base_pose()
                 trail.append(np.r_[pose[:2], EVENT_HEIGHT])
                 force = float(math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]))
                 hit = force > force_threshold
                 if hit:  # stop, average the ringing reading, as drive_room does
-                    events["collision"].append(stop_and_perceive(twin, f, config))
+                    events["collision"].append(stop_and_perceive(twin, reading, config))
                 elif k % every == 0:
                     events["free"] += free_points(pose, rng)
                 rec.log_step(

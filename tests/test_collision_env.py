@@ -13,12 +13,15 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+from canny_twin import constants as C
 from canny_twin.collision_data import (
     FORCE_THRESHOLD,
     CollisionConfig,
     drive_room,
+    external_wrench,
     generate_dataset,
     hexagon_point,
+    hexagon_radius,
     load_dataset,
     perceived_impact,
 )
@@ -99,6 +102,53 @@ def test_positives_lie_on_the_ground_truth_border() -> None:
         share[mode] = float(np.mean(gt[rc[:, 0], rc[:, 1]] == 1))
     assert share["hexagon"] >= 0.7
     assert share["hexagon"] > share["circle"] + 0.1
+
+
+def test_external_wrench_at_rest_is_the_reading() -> None:
+    ft = np.array([10.0, -5.0, 2.0, 0.3, -0.2, 0.1])
+    assert np.allclose(external_wrench(ft, np.array([0.0, 0.0, C.GRAVITY])), ft)
+
+
+@pytest.mark.parametrize("speed", [0.4, -0.4])
+def test_removing_the_shell_inertia_halves_a_braking_reading(speed: float) -> None:
+    """Braking from 0.4 m/s in free space, nothing touches the shell: over the 0.2 s window
+    the tared reading shows the shell's inertia (about 14 N along the motion); removing m a
+    with the IMU's acceleration leaves at most 60 % of it (the rest is the shell rocking on
+    its mount, which the base's IMU does not see). The wrong sign would double it."""
+    from canny_twin.twin import CannyTwin
+
+    twin = CannyTwin(seed=0)
+    twin.reset(pose=(0.0, 0.0, 0.0))
+    for _ in range(50):
+        twin.step(np.array([speed, 0.0, 0.0]))
+    ft, acc = np.zeros(6), np.zeros(3)
+    for _ in range(11):
+        twin.step(np.zeros(3))
+        r = twin.read()
+        ft += r.ft / 11
+        acc += r.imu_acc / 11
+    assert abs(ft[0]) > 8.0 and np.sign(ft[0]) == np.sign(speed)  # inertia pulls forward
+    assert abs(external_wrench(ft, acc)[0]) < 0.6 * abs(ft[0])
+
+
+def test_hexagon_radius_reaches_faces_and_corners() -> None:
+    for face in C.SHELL_FACE_ANGLES:
+        assert hexagon_radius(face) == pytest.approx(C.SHELL_INRADIUS)
+        assert hexagon_radius(face + math.pi / 6) == pytest.approx(C.SHELL_CIRCUMRADIUS)
+
+
+def test_contact_oracle_puts_positives_on_the_true_contact() -> None:
+    """impact="contact" (a diagnostic oracle) stores MuJoCo's contact points: nearly all on
+    the border that was hit, more than the perceived points."""
+    from canny_twin.mapping import ground_truth_map, room_grid
+
+    room = table_room()
+    grid = room_grid(room)
+    gt = ground_truth_map(room, grid)
+    ex = drive_room(room, CollisionConfig(impact="contact"), 40, seed=1)
+    pos = ex["label"] == 1
+    rc = grid.to_cell(ex["pose"][pos, :2])
+    assert np.mean(gt[rc[:, 0], rc[:, 1]] == 1) >= 0.9
 
 
 @pytest.mark.parametrize("bad", [{"impact": "ft"}, {"impact_window": -0.1}])
