@@ -79,8 +79,9 @@ def main(argv: list[str] | None = None) -> dict:
         maps.append((seed, occ, grid))
         gts.append(ground_truth_map(room, grid))
         preds["occupancy"].append(occ)
-        preds["dilated_fcn"].append(fcn.segment(model, occ))
-        preds["mean_fusion"].append(fcn.segment(model, occ, fuse="mean"))
+        fused = fcn.segment_fusions(model, occ, ("max", "mean"))
+        preds["dilated_fcn"].append(fused["max"])
+        preds["mean_fusion"].append(fused["mean"])
         if lenet is not None:
             preds["lenet_patch"].append(fcn.segment_patchwise(lenet, occ))
             preds["fcn_upsample"].append(fcn.segment_upsampled(lenet, occ))

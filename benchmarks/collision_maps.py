@@ -455,10 +455,13 @@ def main(argv: list[str] | None = None) -> dict:
         grid = room_grid(room)
         maps[seed] = (occupancy_map(room, grid), ground_truth_map(room, grid), grid)
     preds = {m: [] for m in METHODS}
+    mean_fused = []  # beside Eq. 4.3's maximum over the eight headings: their mean (not in thesis)
     for seed in test_rooms:
         occ = maps[seed][0]
         preds["occupancy"].append(occ)
-        preds["dilated_fcn"].append(fcn.segment(dilated, occ))
+        fused = fcn.segment_fusions(dilated, occ, ("max", "mean"))
+        preds["dilated_fcn"].append(fused["max"])
+        mean_fused.append(fused["mean"])
         preds["lenet_patch"].append(fcn.segment_patchwise(lenet, occ))
         preds["fcn_upsample"].append(fcn.segment_upsampled(lenet, occ))
     gts = [maps[s][1] for s in test_rooms]
@@ -466,8 +469,6 @@ def main(argv: list[str] | None = None) -> dict:
         sc = scores_pr(preds[m], gts)
         for k, v in sc.items():
             res[f"{k}.{m}"] = v
-    # beside Eq. 4.3's maximum over the eight headings: their mean (not in the thesis)
-    mean_fused = [fcn.segment(dilated, maps[s][0], fuse="mean") for s in test_rooms]
     for k, v in scores_pr(mean_fused, gts).items():
         res[f"{k}.dilated_fcn_mean_fusion"] = v
 

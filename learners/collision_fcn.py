@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import time
 import zipfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -553,12 +553,30 @@ def segment(
     ``fuse`` combines the eight per-rotation maps: ``"max"`` takes the largest probability of
     a cell, as Eq. 4.3 does; ``"mean"`` averages them (not in the thesis: a cell is then a
     collision only if the headings agree, which the benchmark reports beside Eq. 4.3)."""
+    return segment_fusions(
+        model, occupancy, (fuse,), rotations=rotations, restore_unknown=restore_unknown
+    )[fuse]
+
+
+def segment_fusions(
+    model: nn.Module,
+    occupancy: np.ndarray,
+    fusions: Sequence[str] = FUSIONS,
+    *,
+    rotations: int = ROTATIONS,
+    restore_unknown: bool = True,
+) -> dict[str, np.ndarray]:
+    """:func:`segment` for several ``fusions`` from one pass of the network per rotation (the
+    benchmarks report Eq. 4.3's maximum beside the mean)."""
     if not isinstance(model, DilatedFCN):
         raise ValueError("segment() needs a DilatedFCN; use segment_patchwise/segment_upsampled")
+    for fuse in fusions:
+        if fuse not in FUSIONS:
+            raise ValueError(f"fuse must be one of {FUSIONS}, got {fuse!r}")
     occupancy = validate_map(occupancy)
     needed = occupancy != np.float32(UNKNOWN) if restore_unknown else None
     per = segment_rotations(model, occupancy, rotations=rotations, needed=needed)
-    return _fuse(occupancy, per, restore_unknown, fuse)
+    return {fuse: _fuse(occupancy, per, restore_unknown, fuse) for fuse in fusions}
 
 
 def _lenet_rotations(

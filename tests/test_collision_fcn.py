@@ -90,6 +90,8 @@ def test_segmentation_fuses_by_maximum_and_restores_unknown() -> None:
     assert (mean[known] <= out[known] + 1e-6).all() and (mean[~known] == 0.5).all()
     with pytest.raises(ValueError, match="fuse"):
         fcn.segment(model, occ, fuse="median")
+    both = fcn.segment_fusions(model, occ, ("max", "mean"))  # one network pass for both
+    assert np.array_equal(both["max"], out) and np.array_equal(both["mean"], mean)
 
 
 def test_lenet_patchwise_equals_patch_by_patch() -> None:
