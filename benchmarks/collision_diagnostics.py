@@ -318,9 +318,10 @@ def main(argv: list[str] | None = None) -> dict:
                 "pass --model"
             )
         model = fcn.load_checkpoint(path)
-        res["model"] = str(path)
+        res.pop("model", None)  # each section names the checkpoint it used
+        name = str(path.relative_to(B.REPO)) if path.is_relative_to(B.REPO) else str(path)
         if "fusion" in args.sections:
-            res["fusion"] = fu = fusion(model)
+            res["fusion"] = fu = {**fusion(model), "model": name}
             print(
                 f"Eq. 4.3 map: precision at recall {fu['precision_at_recall']}; free cells above"
                 f" 0.99: {fu['confident_free_cells']}, by distance to the border (cells) "
@@ -328,7 +329,10 @@ def main(argv: list[str] | None = None) -> dict:
                 f"first {fu['ap_occupied_first']:.3f}"
             )
         if "navigation" in args.sections:
-            res["navigation"] = nav = navigation_alarms(model, args.nav_pairs)
+            res["navigation"] = nav = {
+                **navigation_alarms(model, args.nav_pairs),
+                "model": name,
+            }
             print(
                 f"navigation: {nav['crossings']} F/T threshold crossings, "
                 f"{nav['touching']} of them touching the room"

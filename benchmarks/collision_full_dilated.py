@@ -1,6 +1,6 @@
 """Thesis-sized Table 4.1 (all four methods) and navigation.
 
-    python benchmarks/collision_full_dilated.py                 # about 90 min on 2 CPU cores
+    python benchmarks/collision_full_dilated.py                 # about 80 min on 2 CPU cores
     python benchmarks/collision_full_dilated.py --no-baselines  # the dilated FCN only
 
 The full ``collision_maps.py`` run (every baseline, Fig. 4.6's seven networks, four retrainings
