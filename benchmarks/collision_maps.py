@@ -230,7 +230,7 @@ def follow(
     thesis' path follower); returns (collided, reached). A collision is a ground-truth contact
     of any robot geom with the room (the run ends there): the F/T threshold would also count
     the follower's own turns and braking, which rock the shell past 50 N without touching
-    anything (15 of 20 first crossings in a thesis-sized navigation check (generator 5),
+    anything (30 of 37 first crossings in the thesis-sized navigation check,
     ``benchmarks/collision_diagnostics.py --sections navigation``)."""
     contact = RoomContact(twin.model, twin.ids.robot_bodies)
     steps = round(timeout / twin.control_dt)
