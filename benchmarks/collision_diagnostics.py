@@ -68,31 +68,22 @@ from canny_twin.rooms import generate_room, split_seeds  # noqa: E402
 SECTIONS = ("heading", "impact", "fusion", "navigation", "oracle")
 
 
-def _contact_normal(twin, robot: np.ndarray, room: np.ndarray) -> float | None:
-    """World direction (rad) of the first robot-room contact's normal, robot into room."""
-    for i in range(twin.data.ncon):
-        c = twin.data.contact[i]
-        if robot[c.geom1] and room[c.geom2] or robot[c.geom2] and room[c.geom1]:
-            n = c.frame[:3] * (-1.0 if robot[c.geom2] else 1.0)  # the frame points geom1 -> 2
-            return math.atan2(n[1], n[0])
-    return None
-
-
-def heading_errors(friction: float, rooms: int = 3, runs: int = 40) -> dict[str, float]:
-    """Median and 90th percentile angle (deg) between the true contact normal and the impact
-    heading / the robot's heading, with every robot and room geom at ``friction``."""
-    config = CollisionConfig()
-    errors: dict[str, list[float]] = {"impact": [], "robot": []}
+def first_collisions(config: CollisionConfig, rooms: int, runs: int, friction: float | None = None):
+    """Drive runs as the dataset does in the first ``rooms`` train rooms: at each run's first
+    F/T threshold crossing yield ``(twin, reading, contact, grid, gt)``; the caller perceives
+    (or not) before the next run starts. ``friction``: set on every robot and room geom."""
     for seed in split_seeds("train")[:rooms]:
         room = generate_room(seed)
         grid = room_grid(room)
+        gt = ground_truth_map(room, grid)
         mask = reachable_poses_mask(room, grid)
         rng = np.random.default_rng(seed)
         twin = room.make_twin(floor=config.floor, seed=1)
         m = twin.model
-        robot = np.isin(m.geom_bodyid, np.asarray(twin.ids.robot_bodies))
-        room_geoms = RoomContact(m, twin.ids.robot_bodies).room
-        m.geom_friction[(robot & ((m.geom_contype & 1) > 0)) | room_geoms, 0] = friction
+        contact = RoomContact(m, twin.ids.robot_bodies)
+        if friction is not None:
+            robot = np.isin(m.geom_bodyid, np.asarray(twin.ids.robot_bodies))
+            m.geom_friction[(robot & ((m.geom_contype & 1) > 0)) | contact.room, 0] = friction
         cmd = np.array([config.drive_speed, 0.0, 0.0])
         for _ in range(runs):
             twin.reset(pose=tuple(float(v) for v in sample_free_poses(mask, grid, 1, rng)[0]))
@@ -100,13 +91,22 @@ def heading_errors(friction: float, rooms: int = 3, runs: int = 40) -> dict[str,
                 twin.step(cmd)
                 reading = twin.read()
                 if np.linalg.norm(reading.ft[:3]) > FORCE_THRESHOLD:
-                    normal = _contact_normal(twin, robot, room_geoms)
-                    yaw = twin.base_pose()[2]
-                    point = stop_and_perceive(twin, reading, config)
-                    if normal is not None:
-                        for key, h in (("impact", point[2]), ("robot", yaw)):
-                            errors[key].append(abs(math.remainder(h - normal, 2 * math.pi)))
+                    yield twin, reading, contact, grid, gt
                     break
+
+
+def heading_errors(friction: float, rooms: int = 3, runs: int = 40) -> dict[str, float]:
+    """Median and 90th percentile angle (deg) between the true contact normal and the impact
+    heading / the robot's heading, with every robot and room geom at ``friction``."""
+    config = CollisionConfig()
+    errors: dict[str, list[float]] = {"impact": [], "robot": []}
+    for twin, reading, contact, _, _ in first_collisions(config, rooms, runs, friction):
+        truth = contact.pose(twin.data)
+        yaw = twin.base_pose()[2]
+        point = stop_and_perceive(twin, reading, config)
+        if truth is not None:
+            for key, h in (("impact", point[2]), ("robot", yaw)):
+                errors[key].append(abs(math.remainder(h - truth[2], 2 * math.pi)))
     out: dict[str, float] = {"collisions": len(errors["impact"])}
     for key, e in errors.items():
         deg = np.degrees(e)
@@ -120,28 +120,13 @@ def impact_cells(inertia: bool, rooms: int = 6, runs: int = 40) -> dict[str, flo
     their cells, with or without the removal of the shell's inertia."""
     config = CollisionConfig(inertia=inertia)
     errors, labels = [], []
-    for seed in split_seeds("train")[:rooms]:
-        room = generate_room(seed)
-        grid = room_grid(room)
-        gt = ground_truth_map(room, grid)
-        mask = reachable_poses_mask(room, grid)
-        rng = np.random.default_rng(seed)
-        twin = room.make_twin(floor=config.floor, seed=1)
-        contact = RoomContact(twin.model, twin.ids.robot_bodies)
-        cmd = np.array([config.drive_speed, 0.0, 0.0])
-        for _ in range(runs):
-            twin.reset(pose=tuple(float(v) for v in sample_free_poses(mask, grid, 1, rng)[0]))
-            for _ in range(round(config.max_run / twin.control_dt)):
-                twin.step(cmd)
-                reading = twin.read()
-                if np.linalg.norm(reading.ft[:3]) > FORCE_THRESHOLD:
-                    truth = contact.pose(twin.data)
-                    point = stop_and_perceive(twin, reading, config)
-                    if truth is not None:
-                        errors.append(100.0 * np.linalg.norm(point[:2] - truth[:2]))
-                        r, c = grid.to_cell(point[None, :2])[0]
-                        labels.append(gt[r, c])
-                    break
+    for twin, reading, contact, grid, gt in first_collisions(config, rooms, runs):
+        truth = contact.pose(twin.data)
+        point = stop_and_perceive(twin, reading, config)
+        if truth is not None:
+            errors.append(100.0 * np.linalg.norm(point[:2] - truth[:2]))
+            r, c = grid.to_cell(point[None, :2])[0]
+            labels.append(gt[r, c])
     e, lab = np.asarray(errors), np.asarray(labels)
     return {
         "collisions": len(e),
