@@ -49,6 +49,7 @@ import collision_maps as B  # noqa: E402
 
 from canny_twin.collision_data import (  # noqa: E402
     FORCE_THRESHOLD,
+    NEAR_MISS,
     CollisionConfig,
     RoomContact,
     generate_dataset,
@@ -58,14 +59,13 @@ from canny_twin.collision_data import (  # noqa: E402
 from canny_twin.learners import collision_fcn as fcn  # noqa: E402
 from canny_twin.mapping import (  # noqa: E402
     ground_truth_map,
-    occupancy_map,
     reachable_poses_mask,
     room_grid,
     sample_free_poses,
 )
 from canny_twin.rooms import generate_room, split_seeds  # noqa: E402
 
-SECTIONS = ("heading", "impact", "fusion", "navigation", "oracle")
+SECTIONS = ("heading", "impact", "fusion", "navigation", "oracle", "near_miss")
 
 
 def first_collisions(config: CollisionConfig, rooms: int, runs: int, friction: float | None = None):
@@ -142,11 +142,7 @@ def fusion(model: torch.nn.Module) -> dict:
     """Precision at fixed recalls of the Eq. 4.3 map on the test rooms, the distance to the
     nearest border (cells) of free cells scored above 0.99, and the what-if AP."""
     scores, labels, occupied, dists = [], [], [], []
-    for seed in split_seeds("test"):
-        room = generate_room(seed)
-        grid = room_grid(room)
-        occ = occupancy_map(room, grid)
-        gt = ground_truth_map(room, grid)
+    for occ, gt, _ in B.split_maps("test").values():
         pred = fcn.segment(model, occ)
         keep = gt >= 0
         scores.append(pred[keep])
@@ -196,10 +192,7 @@ def navigation_alarms(model: torch.nn.Module, pairs: int) -> dict[str, int]:
     B.follow = follow
     try:
         maps, preds = [], []
-        for seed in split_seeds("test"):
-            room = generate_room(seed)
-            grid = room_grid(room)
-            occ = occupancy_map(room, grid)
+        for seed, (occ, _, grid) in B.split_maps("test").items():
             maps.append((seed, occ, grid))
             preds.append(fcn.segment(model, occ))
         B.navigation_figures(maps, preds, pairs, np.random.default_rng(0))
@@ -224,20 +217,24 @@ def positive_cells(data) -> dict[str, float]:
     return {k: v / total for k, v in counts.items()}
 
 
-def oracle(examples: int, data_root: Path) -> dict:
-    """Test-room AP of the dilated FCN trained on perceived vs true impact points."""
+PROXIES = {
+    "hexagon": {"impact": "hexagon"},  # the default data
+    "contact": {"impact": "contact"},  # MuJoCo's true contact points (an oracle)
+    "near_miss": {"near_miss": NEAR_MISS},  # the default data plus a near miss per collision
+}
+
+
+def proxies(modes: tuple[str, ...], examples: int, data_root: Path) -> dict:
+    """Test-room AP of the dilated FCN trained with the thesis recipe on proxy datasets of
+    ``examples`` examples from the same rooms and seed, one per mode of :data:`PROXIES`."""
     from canny_twin.learners.collision_fcn import EPOCHS, TrainConfig
 
-    tests = []
-    for seed in split_seeds("test"):
-        room = generate_room(seed)
-        grid = room_grid(room)
-        tests.append((occupancy_map(room, grid), ground_truth_map(room, grid)))
+    tests = [(occ, gt) for occ, gt, _ in B.split_maps("test").values()]
     out: dict = {"examples": examples, "epochs": EPOCHS}
-    for mode in ("hexagon", "contact"):
+    for mode in modes:
         folder = data_root / f"oracle_{mode}_{examples}"
-        path = generate_dataset(folder, CollisionConfig(examples=examples, impact=mode), seed=0)
-        data = load_dataset(path)
+        config = CollisionConfig(examples=examples, **PROXIES[mode])
+        data = load_dataset(generate_dataset(folder, config, seed=0))
         index = data.select(split_seeds("train") + split_seeds("val"))
         model, info = B.train_model(
             "dilated_fcn",
@@ -246,11 +243,18 @@ def oracle(examples: int, data_root: Path) -> dict:
             TrainConfig(epochs=EPOCHS, seed=0),
             cache=folder / "models" / f"dilated_fcn_e{EPOCHS}.pt",
         )
-        scores = B.scores_pr([fcn.segment(model, occ) for occ, _ in tests], [g for _, g in tests])
-        out[mode] = {**scores, "positives": positive_cells(data), "train_s": info["wall_s"]}
+        fused = [fcn.segment_fusions(model, occ) for occ, _ in tests]
+        scores = B.scores_pr([f["max"] for f in fused], [g for _, g in tests])
+        out[mode] = {
+            **scores,
+            "ap_mean_fusion": B.scores_pr([f["mean"] for f in fused], [g for _, g in tests])["ap"],
+            "positives": positive_cells(data),
+            "train_s": info["wall_s"],
+        }
         print(
-            f"oracle {mode}: AP {scores['ap']:.3f}, precision {scores['precision']:.3f}, recall "
-            f"{scores['recall']:.3f}; positives {out[mode]['positives']}",
+            f"{mode}: AP {scores['ap']:.3f} (mean fusion {out[mode]['ap_mean_fusion']:.3f}), "
+            f"precision {scores['precision']:.3f}, recall {scores['recall']:.3f}; positives "
+            f"{out[mode]['positives']}",
             flush=True,
         )
     occ_scores = B.scores_pr([occ for occ, _ in tests], [g for _, g in tests])
@@ -269,8 +273,11 @@ def main(argv: list[str] | None = None) -> dict:
     torch.set_num_threads(2)
     out = args.out / "collision_diagnostics.json"
     res: dict = json.loads(out.read_text()) if out.is_file() else {}
+    root = B.REPO / "runs" / "collision_data"
     if "oracle" in args.sections:
-        res["oracle"] = oracle(args.oracle_examples, B.REPO / "runs" / "collision_data")
+        res["oracle"] = proxies(("hexagon", "contact"), args.oracle_examples, root)
+    if "near_miss" in args.sections:
+        res["near_miss"] = proxies(("hexagon", "near_miss"), args.oracle_examples, root)
     if "heading" in args.sections:
         res["heading"] = {str(mu): heading_errors(mu) for mu in (0.4, 1.0)}
         for mu, h in res["heading"].items():

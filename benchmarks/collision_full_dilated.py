@@ -2,6 +2,7 @@
 
     python benchmarks/collision_full_dilated.py                 # about 80 min on 2 CPU cores
     python benchmarks/collision_full_dilated.py --no-baselines  # the dilated FCN only
+    python benchmarks/collision_full_dilated.py --near-miss 0.05 0.10 --free-heading random
 
 The full ``collision_maps.py`` run (every baseline, Fig. 4.6's seven networks, four retrainings
 from scratch) takes many hours on a 2-core CPU. This script runs the part that decides the
@@ -31,8 +32,7 @@ import collision_maps as B  # noqa: E402
 
 from canny_twin.collision_data import load_dataset  # noqa: E402
 from canny_twin.learners import collision_fcn as fcn  # noqa: E402
-from canny_twin.mapping import ground_truth_map, occupancy_map, room_grid  # noqa: E402
-from canny_twin.rooms import generate_room, split_seeds  # noqa: E402
+from canny_twin.rooms import split_seeds  # noqa: E402
 
 EXAMPLES = 200_000
 
@@ -46,15 +46,47 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument(
         "--no-baselines", action="store_true", help="skip the thesis-sized LeNet rows"
     )
+    parser.add_argument(
+        "--near-miss",
+        type=float,
+        nargs=2,
+        metavar=("LO", "HI"),
+        default=None,
+        help="add a near-miss free example per collision, LO-HI m short of it (not in the "
+        "thesis; CollisionConfig.near_miss): data under full_near_miss",
+    )
+    parser.add_argument(
+        "--free-heading",
+        choices=fcn.FREE_HEADINGS,
+        default="robot",
+        help="heading free examples are cut at in training (TrainConfig.free_heading; "
+        "'random' is not in the thesis)",
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
-    data_dir = args.data / "full"  # the same folder as collision_maps.py's default run
-    path, manifest, generation_s, _ = B.dataset(data_dir, EXAMPLES, 0, log=print)
-    res: dict = {"examples": EXAMPLES, "dataset": manifest["counts"], "generation_s": generation_s}
+    near_miss = None if args.near_miss is None else tuple(args.near_miss)
+    # the default folder is the one collision_maps.py's default run shares
+    data_dir = args.data / ("full" if near_miss is None else "full_near_miss")
+    variant = "_".join(
+        (["near_miss"] if near_miss else [])
+        + (["random_heading"] if args.free_heading != "robot" else [])
+    )
+    path, manifest, generation_s, _ = B.dataset(
+        data_dir, EXAMPLES, 0, log=print, near_miss=near_miss
+    )
+    res: dict = {
+        "examples": EXAMPLES,
+        "near_miss": near_miss,
+        "free_heading": args.free_heading,
+        "dataset": manifest["counts"],
+        "generation_s": generation_s,
+    }
     data = load_dataset(path)
     tag = f"{manifest['sha256'][:12]}_s0"
     index = data.select(split_seeds("train") + split_seeds("val"))
-    cfg = fcn.TrainConfig(epochs=fcn.EPOCHS, seed=0)
+    cfg = fcn.TrainConfig(epochs=fcn.EPOCHS, seed=0, free_heading=args.free_heading)
+    if args.free_heading != "robot":
+        tag += f"_{args.free_heading}"
     model, info = B.train_model(
         "dilated_fcn", data, index, cfg, cache=data_dir / "models" / f"dilated_fcn_e10_{tag}.pt"
     )
@@ -72,12 +104,9 @@ def main(argv: list[str] | None = None) -> dict:
     names += [] if lenet is None else ["lenet_patch", "fcn_upsample"]
     preds: dict[str, list[np.ndarray]] = {name: [] for name in names}
     gts, maps = [], []
-    for seed in split_seeds("test"):
-        room = generate_room(seed)
-        grid = room_grid(room)
-        occ = occupancy_map(room, grid)
+    for seed, (occ, gt, grid) in B.split_maps("test").items():
         maps.append((seed, occ, grid))
-        gts.append(ground_truth_map(room, grid))
+        gts.append(gt)
         preds["occupancy"].append(occ)
         fused = fcn.segment_fusions(model, occ, ("max", "mean"))
         preds["dilated_fcn"].append(fused["max"])
@@ -99,7 +128,9 @@ def main(argv: list[str] | None = None) -> dict:
         <= 0.5 * res["nav_collisions_per_100.occupancy"],
     }
     args.out.mkdir(parents=True, exist_ok=True)
-    out = args.out / "collision_full_dilated.json"
+    out = args.out / (
+        f"collision_full_{variant}.json" if variant else "collision_full_dilated.json"
+    )
     tmp = out.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(res, indent=2, sort_keys=True) + "\n")
     tmp.replace(out)

@@ -24,6 +24,7 @@ are cached under ``--data`` (keyed by the dataset's checksum), so a repeated run
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import heapq
 import json
 import math
@@ -37,6 +38,7 @@ from scipy import ndimage
 
 from canny_twin import constants as C
 from canny_twin.collision_data import (
+    NEAR_MISS,
     CollisionConfig,
     CollisionDataset,
     RoomContact,
@@ -107,9 +109,16 @@ def patch_source(
     index: np.ndarray,
     n: int,
     extra: list[tuple[np.ndarray, Grid, np.ndarray, np.ndarray]] = (),
+    free_heading: str = "robot",
+    seed: int = 0,
 ):
     """``patches_of(i)`` for :func:`fcn.train` over the examples ``index`` (plus extra examples
-    given as (map, grid, poses, labels)), cutting patches from the stored maps on the fly."""
+    given as (map, grid, poses, labels)), cutting patches from the stored maps on the fly.
+
+    ``free_heading``: :attr:`fcn.TrainConfig.free_heading`."""
+    if free_heading not in fcn.FREE_HEADINGS:
+        raise ValueError(f"free_heading must be one of {fcn.FREE_HEADINGS}, got {free_heading!r}")
+    rng = np.random.default_rng([seed, 0x4EAD])
     rooms = data.examples["room"][index]
     poses = data.examples["pose"][index].astype(np.float64)
     labels = data.examples["label"][index].astype(np.int64)
@@ -124,10 +133,14 @@ def patch_source(
     def patches_of(i: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         out = np.empty((len(i), n, n), dtype=np.float32)
         src = room_of[i]
+        at = poses[i]
+        if free_heading == "random":
+            free = labels[i] == 0
+            at[free, 2] = rng.uniform(-math.pi, math.pi, int(free.sum()))
         for k in np.unique(src):
             sel = src == k
             occ, grid = sources[int(k)]
-            out[sel] = extract_patches(occ, grid, poses[i[sel]], n)
+            out[sel] = extract_patches(occ, grid, at[sel], n)
         return out, labels[i]
 
     return patches_of, len(labels)
@@ -155,7 +168,9 @@ def train_model(
     model = fcn.ARCHS[arch](n)
     if init is not None:
         model.load_state_dict(init.state_dict())
-    source, count = patch_source(data, index, n, list(extra))
+    source, count = patch_source(
+        data, index, n, list(extra), free_heading=cfg.free_heading, seed=cfg.seed
+    )
     info = fcn.train(
         model, source, count, cfg, log=lambda s: print(f"  {arch} (n={n}): {s}", flush=True)
     )
@@ -321,14 +336,31 @@ def navigation_figures(
 # --- main --------------------------------------------------------------------------------------
 
 
+def split_maps(split: str = "test") -> dict[int, tuple[np.ndarray, np.ndarray, Grid]]:
+    """Each room of ``split`` by seed (in seed order): its laser occupancy map, ground-truth
+    collision map and grid, generated from the seed as the dataset's are."""
+    maps = {}
+    for seed in split_seeds(split):
+        room = generate_room(seed)
+        grid = room_grid(room)
+        maps[seed] = (occupancy_map(room, grid), ground_truth_map(room, grid), grid)
+    return maps
+
+
 def dataset(
-    data_dir: Path, examples: int, seed: int, log=lambda s: None
+    data_dir: Path,
+    examples: int,
+    seed: int,
+    log=lambda s: None,
+    near_miss: tuple[float, float] | None = None,
 ) -> tuple[Path, dict, float, bool]:
     """Generate (or reuse) the collision dataset in ``data_dir``: (path, manifest, generation
     seconds, fresh). The generation time of the run that made it is kept beside it in
-    ``generation_time.json``, so a reused dataset still reports it."""
+    ``generation_time.json``, so a reused dataset still reports it. ``near_miss``: see
+    :attr:`CollisionConfig.near_miss` (off: the thesis' examples)."""
     t0 = time.perf_counter()
-    path = generate_dataset(data_dir, CollisionConfig(examples=examples), seed=seed, log=log)
+    config = CollisionConfig(examples=examples, near_miss=near_miss)
+    path = generate_dataset(data_dir, config, seed=seed, log=log)
     elapsed = time.perf_counter() - t0
     manifest = json.loads((data_dir / "manifest.json").read_text())
     timing = data_dir / "generation_time.json"
@@ -350,6 +382,13 @@ def _timeit(fn, repeat: int = 5) -> float:
         times.append(time.perf_counter() - t)
     return float(np.median(times))
 
+
+RECIPES = {  # --recipe: (CollisionConfig.near_miss, TrainConfig.free_heading)
+    "thesis": (None, "robot"),  # the thesis' and the public code's examples
+    "twin": (NEAR_MISS, "random"),  # plus a near miss per collision, free patches at any heading
+}
+
+DEFAULT_RECIPE = "thesis"
 
 QUICK = {  # the --quick budgets (the defaults are the thesis' recipe)
     "examples": 8_000,
@@ -383,6 +422,13 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--epochs", type=int, default=None)
     parser.add_argument("--data", type=Path, default=REPO / "runs" / "collision_data")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--recipe",
+        choices=tuple(RECIPES),
+        default=DEFAULT_RECIPE,
+        help="training examples: 'thesis' as the public code samples them; 'twin' adds a near "
+        "miss per collision and cuts free patches at random headings (see RECIPES)",
+    )
     parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument(
         "--replay", type=Path, default=REPO / "runs" / "collision_maps" / "room.rrd"
@@ -401,14 +447,20 @@ def main(argv: list[str] | None = None) -> dict:
     data_dir = args.data / ("quick" if quick else "full")
     if args.examples and args.examples != (QUICK["examples"] if quick else 200_000):
         data_dir = args.data / f"examples_{examples}"
+    near_miss, free_heading = RECIPES[args.recipe]
+    stem = "collision_maps" + ("" if args.recipe == DEFAULT_RECIPE else f"_{args.recipe}")
+    if near_miss is not None:
+        data_dir = data_dir.with_name(data_dir.name + "_near_miss")
     rng = np.random.default_rng(args.seed)
-    res: dict = {"quick": quick, "examples": examples, "epochs": epochs}
+    res: dict = {"quick": quick, "examples": examples, "epochs": epochs, "recipe": args.recipe}
     if quick:
         res["quick_budgets"] = {k: list(v) if isinstance(v, tuple) else v for k, v in QUICK.items()}
     wall0 = time.perf_counter()
 
     # 1. dataset (generated once, reused: the per-room shards make it resumable)
-    path, manifest, res["generation_s"], fresh = dataset(data_dir, examples, args.seed)
+    path, manifest, res["generation_s"], fresh = dataset(
+        data_dir, examples, args.seed, near_miss=near_miss
+    )
     res["generation_cached"] = not fresh
     res["generation_s_per_1000"] = 1000.0 * res["generation_s"] / examples
     res["generation_s_default_estimate"] = res["generation_s_per_1000"] * 200.0
@@ -420,6 +472,8 @@ def main(argv: list[str] | None = None) -> dict:
     data = load_dataset(path)
     res["dataset"] = manifest["counts"]
     tag = f"{manifest['sha256'][:12]}_s{args.seed}"
+    if free_heading != "robot":
+        tag += f"_{free_heading}"
     models = data_dir / "models"
     print(
         f"dataset: {manifest['counts']} in {res['generation_s']:.1f} s"
@@ -434,7 +488,7 @@ def main(argv: list[str] | None = None) -> dict:
     train_rooms = split_seeds("train")
     val_rooms = split_seeds("val")
     index = data.select(train_rooms + val_rooms)
-    cfg = fcn.TrainConfig(epochs=epochs, seed=args.seed)
+    cfg = fcn.TrainConfig(epochs=epochs, seed=args.seed, free_heading=free_heading)
     dilated, info = train_model(
         "dilated_fcn", data, index, cfg, cache=models / f"dilated_fcn_e{epochs}_{tag}.pt"
     )
@@ -449,11 +503,7 @@ def main(argv: list[str] | None = None) -> dict:
 
     # 3. Table 4.1 on the test rooms
     test_rooms = split_seeds("test")
-    maps = {}
-    for seed in test_rooms:
-        room = generate_room(seed)
-        grid = room_grid(room)
-        maps[seed] = (occupancy_map(room, grid), ground_truth_map(room, grid), grid)
+    maps = split_maps("test")
     preds = {m: [] for m in METHODS}
     mean_fused = []  # beside Eq. 4.3's maximum over the eight headings: their mean (not in thesis)
     for seed in test_rooms:
@@ -497,7 +547,7 @@ def main(argv: list[str] | None = None) -> dict:
 
     # 4. Fig. 4.6: AP against the receptive field (known: held-out train examples)
     sizes = QUICK["fig4_6_sizes"] if quick else (20, 32, 40, 48, 60, 80, 100)
-    fig_cfg = fcn.TrainConfig(epochs=QUICK["fig4_6_epochs"] if quick else epochs, seed=args.seed)
+    fig_cfg = dataclasses.replace(cfg, epochs=QUICK["fig4_6_epochs"] if quick else epochs)
     idx_train = data.select(train_rooms)
     perm = rng.permutation(idx_train)
     known, fit = perm[: len(perm) // 5], perm[len(perm) // 5 :]
@@ -525,14 +575,12 @@ def main(argv: list[str] | None = None) -> dict:
     # 5. retraining in an unseen room (Sec. 4.4.4): new collision examples, 100 copies each
     new_room = test_rooms[0]
     occ, gt, grid = maps[new_room]
-    config = CollisionConfig(examples=examples)
+    config = CollisionConfig(examples=examples, near_miss=near_miss)
     new = drive_room(generate_room(new_room), config, 600, seed=args.seed + 1)
     pos = np.flatnonzero(new["label"] == 1)
     retrain, retrain_precision = {}, {}
     if quick:  # continue the schedule where it ended, from the trained model
-        rcfg = fcn.TrainConfig(
-            epochs=1, lr=fcn.LEARNING_RATE / 2**epochs, seed=args.seed, warm_start=True
-        )
+        rcfg = dataclasses.replace(cfg, epochs=1, lr=fcn.LEARNING_RATE / 2**epochs, warm_start=True)
     else:
         rcfg = cfg
     res["retrain_mode"] = QUICK["retrain"] if quick else "from scratch, the training recipe"
@@ -578,7 +626,7 @@ def main(argv: list[str] | None = None) -> dict:
 
     # 7. plots, replay, results
     args.out.mkdir(parents=True, exist_ok=True)
-    _plots(args.out, maps, test_rooms, preds, fig46, retrain)
+    _plots(args.out, stem, maps, test_rooms, preds, fig46, retrain)
     from canny_twin.collision_replay import write_collision_replay
 
     args.replay.parent.mkdir(parents=True, exist_ok=True)
@@ -594,7 +642,7 @@ def main(argv: list[str] | None = None) -> dict:
     res["replay"] = str(args.replay)
     res["targets"] = _targets(res)
     res["wall_s"] = time.perf_counter() - wall0
-    out = args.out / "collision_maps.json"
+    out = args.out / f"{stem}.json"
     tmp = out.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(res, indent=2, sort_keys=True) + "\n")
     tmp.replace(out)
@@ -661,7 +709,7 @@ def _print(res: dict) -> None:
     print(f"generation {res['generation_s']:.1f} s, training {res['train_s']:.1f} s")
 
 
-def _plots(out: Path, maps, test_rooms, preds, fig46, retrain) -> None:
+def _plots(out: Path, prefix: str, maps, test_rooms, preds, fig46, retrain) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -681,7 +729,7 @@ def _plots(out: Path, maps, test_rooms, preds, fig46, retrain) -> None:
         ax.set_xticks([])
         ax.set_yticks([])
     fig.tight_layout()
-    fig.savefig(out / "collision_maps_fig4_5.png", dpi=80)
+    fig.savefig(out / f"{prefix}_fig4_5.png", dpi=80)
     plt.close(fig)
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
     ax[0].plot(fig46["n"], fig46["known"], "o-", label="known env")
@@ -698,7 +746,7 @@ def _plots(out: Path, maps, test_rooms, preds, fig46, retrain) -> None:
     ax[1].set_ylabel("recall")
     ax[1].set_title("Fig. 4.8")
     fig.tight_layout()
-    fig.savefig(out / "collision_maps_fig4_6_4_8.png", dpi=80)
+    fig.savefig(out / f"{prefix}_fig4_6_4_8.png", dpi=80)
     plt.close(fig)
 
 

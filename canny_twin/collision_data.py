@@ -23,7 +23,8 @@ File format (HDF5, ``format = "canny-collisions/1"``)::
     /examples/room        int16 (N,)   room seed (canny_twin.rooms.generate_room)
     /examples/pose        float32 (N, 3)  example point x, y (m, room frame), heading (rad)
     /examples/label       uint8 (N,)   1 perceived collision, 0 free
-    /examples/kind        uint8 (N,)   0 front point (free), 1 inside point (free), 2 impact
+    /examples/kind        uint8 (N,)   0 front point (free), 1 inside point (free), 2 impact,
+                                       3 near miss (free; only with ``near_miss``)
     /examples/run         int32 (N,)   drive run within its room
     /examples/gt_contact  uint8 (N,)   ground-truth robot-room contact at that time (QA only)
     /maps/<seed>/occupancy     float32 (rows, cols) ternary laser map (free 0, unknown 0.5, occ 1)
@@ -70,11 +71,15 @@ from canny_twin.rooms import N_ROOMS, Room, generate_room, split_seeds
 
 FORMAT = "canny-collisions/1"
 FORCE_THRESHOLD = 50.0  # N, tared |F|: driving at 0.4 m/s on vinyl stays below 30 N, impacts > 70
-KIND_FRONT, KIND_INSIDE, KIND_IMPACT = 0, 1, 2
+KIND_FRONT, KIND_INSIDE, KIND_IMPACT, KIND_NEAR_MISS = 0, 1, 2, 3
 IMPACT_MODES = ("hexagon", "circle", "front", "contact")
 HEADING_MODES = ("impact", "robot")
 THESIS_EXAMPLES = 206_532
+NEAR_MISS = (0.05, 0.10)  # m short of the hit: the free cell in front of a border, the one after
 GENERATOR = 6  # version of rooms, maps and drive loop; shards of another are regenerated
+
+
+_LATER_OPTIONS = ("near_miss",)  # off (None) = absent from a file's stored configuration
 
 
 @dataclass(frozen=True)
@@ -126,6 +131,17 @@ class CollisionConfig:
     12 %; 83 % instead of 77 % lie in the border cell that was hit
     (``benchmarks/collision_diagnostics.py --sections impact``)."""
 
+    near_miss: tuple[float, float] | None = None
+    """Not in the thesis (off by default): at each perceived collision one more free example,
+    the front point where the robot was when it was ``near_miss`` = (lo, hi) metres (uniform)
+    short of where its front point was at the threshold crossing, along its own path, with its
+    heading then. The robot was there and felt nothing, so the point is free by the same
+    self-supervision as the inside points. The thesis' negatives (one per second of free
+    motion) almost never fall within a cell of an obstacle, since the robot drives on until it
+    hits; the free cell in front of a border is then a cell the network never sees labelled,
+    and Eq. 4.3's maximum marks it (``benchmarks/collision_diagnostics.py --sections
+    fusion``). A near miss labels exactly those cells."""
+
     heading: str = "impact"
     """Heading of a positive example: ``"impact"`` the direction of the perceived force,
     flipped so that it points from the shell into the obstacle (the public code's
@@ -142,12 +158,25 @@ class CollisionConfig:
             raise ValueError(f"impact_window must be >= 0 s, got {self.impact_window!r}")
         if self.impact not in IMPACT_MODES:
             raise ValueError(f"impact must be one of {IMPACT_MODES}, got {self.impact!r}")
+        if self.near_miss is not None:
+            lo, hi = self.near_miss
+            if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo <= hi):
+                raise ValueError(
+                    f"near_miss must be (lo, hi) m with 0 < lo <= hi, got {self.near_miss!r}"
+                )
 
     def room_seeds(self) -> list[int]:
         return [s for split in self.splits for s in split_seeds(split, n_rooms=self.n_rooms)]
 
     def to_json(self) -> str:
-        return json.dumps(dataclasses.asdict(self), sort_keys=True)
+        """The configuration as stored in the files. Options added later are left out while
+        they are off, so the files of the data made before them keep their bytes (and the
+        checksums that trained models are cached under)."""
+        fields = dataclasses.asdict(self)
+        for key in _LATER_OPTIONS:
+            if fields[key] is None:
+                del fields[key]
+        return json.dumps(fields, sort_keys=True)
 
 
 def hexagon_point(
@@ -261,6 +290,26 @@ def stop_and_perceive(twin, reading, config: CollisionConfig) -> np.ndarray:
     return perceived_impact(twin, ft, mode, config.heading)
 
 
+def near_miss_back(
+    history: np.ndarray,
+    k: int,
+    ring: int,
+    near_miss: tuple[float, float],
+    rng: np.random.Generator,
+) -> int:
+    """How many steps back the latest base pose in ``history`` (a ring of ``ring`` poses, step
+    ``j`` at ``j % ring``, the current step ``k``) is whose front point lies at least a uniform
+    draw from ``near_miss`` (m) short of the current one; 0 if the run is too short (or the
+    ring) to have been there."""
+    need = rng.uniform(*near_miss)
+    now = front_point(history[k % ring])
+    for back in range(1, min(k, ring)):
+        then = front_point(history[(k - back) % ring])
+        if math.hypot(then[0] - now[0], then[1] - now[1]) >= need:
+            return back
+    return 0
+
+
 def free_points(pose: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """The two free examples of one sample of free motion at base ``pose``: the footprint's
     front point and a uniform random point inside the hexagonal footprint, both with the
@@ -337,6 +386,10 @@ def drive_room(
     max_steps = round(config.max_run / twin.control_dt)
     thr2 = config.force_threshold**2
     step, read = twin.step, twin.read
+    # The base's recent planar poses (x, y, yaw), for near misses: a ring of two seconds.
+    ring = 2 * every if config.near_miss is not None else 0
+    history = np.zeros((max(ring, 1), 3))
+    touched = np.zeros(max(ring, 1), dtype=bool)  # ground-truth contact then (QA only)
     poses, labels, kinds, runs, gt = [], [], [], [], []
     run = 0
     state: np.ndarray | None = None
@@ -348,10 +401,21 @@ def drive_room(
             mujoco.mj_getState(twin.model, twin.data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
         for k in range(1, max_steps + 1):
             step(cmd)
+            if ring:
+                history[k % ring] = twin.base_pose()
+                touched[k % ring] = contact(twin.data)[0]
             reading = read()
             f = reading.ft
             if f[0] * f[0] + f[1] * f[1] + f[2] * f[2] > thr2:
                 pose = twin.base_pose()
+                if ring:
+                    back = near_miss_back(history, k, ring, config.near_miss, rng)
+                    if back:
+                        poses.append(front_point(history[(k - back) % ring]))
+                        labels.append(0)
+                        kinds.append(KIND_NEAR_MISS)
+                        runs.append(run)
+                        gt.append(touched[(k - back) % ring])
                 gt.append(contact(twin.data)[0])
                 true_pose = contact.pose(twin.data) if config.impact == "contact" else None
                 if config.impact == "front":

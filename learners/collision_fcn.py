@@ -159,6 +159,9 @@ def classify_patches(model: nn.Module, patches: np.ndarray, *, batch: int = 1024
     return torch.cat(out).numpy() if out else np.zeros(0, dtype=np.float32)
 
 
+FREE_HEADINGS = ("robot", "random")
+
+
 @dataclass
 class TrainConfig:
     """Sec. 4.3.1's training schedule."""
@@ -176,6 +179,18 @@ class TrainConfig:
     warm_start: bool = False
     """Continue from the model's current weights instead of reinitialising them (the quick
     benchmark's retraining; the thesis retrained from scratch)."""
+    free_heading: str = "robot"
+    """Heading a free example's patch is cut at: ``"robot"`` the robot's heading it was
+    recorded with (the thesis, the public code); ``"random"`` a fresh uniform heading each
+    time it is drawn (not in the thesis): a free cell is free seen from any side, and Eq.
+    4.3's maximum over eight headings asks the network about every side of every cell. The
+    patch source applies it (``benchmarks/collision_maps.py``'s ``patch_source``)."""
+
+    def __post_init__(self) -> None:
+        if self.free_heading not in FREE_HEADINGS:
+            raise ValueError(
+                f"free_heading must be one of {FREE_HEADINGS}, got {self.free_heading!r}"
+            )
 
 
 PatchSource = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]

@@ -23,6 +23,7 @@ from canny_twin.collision_data import (
     hexagon_point,
     hexagon_radius,
     load_dataset,
+    near_miss_back,
     perceived_impact,
 )
 from canny_twin.envs import EnvRegistration, register_envs
@@ -151,7 +152,51 @@ def test_contact_oracle_puts_positives_on_the_true_contact() -> None:
     assert np.mean(gt[rc[:, 0], rc[:, 1]] == 1) >= 0.9
 
 
-@pytest.mark.parametrize("bad", [{"impact": "ft"}, {"impact_window": -0.1}])
+def test_near_miss_goes_back_along_the_path_far_enough() -> None:
+    """A straight drive at 1 cm per step: the near miss is the first pose back whose front
+    point is at least the drawn distance short, and 0 where the run is too short."""
+    ring = 20
+    history = np.zeros((ring, 3))
+    k = 30
+    for j in range(k - ring + 1, k + 1):
+        history[j % ring] = (0.01 * j, 0.0, 0.0)
+    rng = np.random.default_rng(0)
+    need = np.random.default_rng(0).uniform(0.05, 0.10)
+    back = near_miss_back(history, k, ring, (0.05, 0.10), rng)
+    assert back == math.ceil(round(need / 0.01, 9))
+    assert near_miss_back(history, 3, ring, (0.05, 0.10), rng) == 0  # 3 steps: 2 cm only
+
+
+def test_near_misses_are_free_cells_just_short_of_what_was_hit() -> None:
+    """With ``near_miss`` every positive of a run long enough comes with a free example that
+    the robot's front point passed 5-10 cm before: in a ground-truth free cell and touching
+    nothing; without it the data has none, and its bytes are what they were."""
+    from canny_twin.collision_data import KIND_NEAR_MISS
+    from canny_twin.mapping import ground_truth_map, room_grid
+
+    room = table_room()
+    grid = room_grid(room)
+    gt = ground_truth_map(room, grid)
+    ex = drive_room(room, CollisionConfig(near_miss=(0.05, 0.10)), 60, seed=1)
+    miss = ex["kind"] == KIND_NEAR_MISS
+    assert miss.sum() >= 0.8 * (ex["label"] == 1).sum() > 0
+    assert not ex["label"][miss].any() and not ex["gt_contact"][miss].any()
+    rc = grid.to_cell(ex["pose"][miss, :2])
+    assert np.mean(gt[rc[:, 0], rc[:, 1]] == 0) >= 0.8
+    plain = drive_room(room, CollisionConfig(), 60, seed=1)
+    assert not (plain["kind"] == KIND_NEAR_MISS).any()
+    assert "near_miss" not in CollisionConfig().to_json()
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"impact": "ft"},
+        {"impact_window": -0.1},
+        {"near_miss": (0.1, 0.05)},
+        {"near_miss": (0.0, 0.1)},
+    ],
+)
 def test_bad_collision_config_raises(bad: dict) -> None:
     with pytest.raises(ValueError):
         CollisionConfig(**bad)
