@@ -1,8 +1,9 @@
 """Diagnostics behind chapter 4's modelling choices (the figures the README and notes quote).
 
-    python benchmarks/collision_diagnostics.py                 # all but oracle
+    python benchmarks/collision_diagnostics.py                 # all but oracle and near_miss
     python benchmarks/collision_diagnostics.py --sections heading
     python benchmarks/collision_diagnostics.py --sections oracle  # trains two proxies
+    python benchmarks/collision_diagnostics.py --sections near_miss  # trains four
 
 ``heading`` (a minute, no model): drive runs in 3 train rooms as the dataset does; at each
 perceived collision, the angle between the true contact normal (MuJoCo's contact frame) and
@@ -27,6 +28,11 @@ perceived impact points of the default data (``impact="hexagon"``), one with MuJ
 contact points and normals (``impact="contact"``, which no robot has); the dilated FCN trained
 on each with the thesis recipe; the test rooms' AP of Eq. 4.3's map from each, and where the
 positives lie against the ground truth (border, free, inside an object).
+
+``near_miss`` (about 45 min on 2 cores): the twin's two additions to the thesis' training
+examples on the same kind of proxy data, each alone and both: a near-miss free example per
+collision (``CollisionConfig.near_miss``) and free patches cut at random headings
+(``TrainConfig.free_heading``), against the thesis recipe.
 
 Writes ``results/collision_diagnostics.json`` (sections not run keep their previous values).
 """
@@ -217,31 +223,36 @@ def positive_cells(data) -> dict[str, float]:
     return {k: v / total for k, v in counts.items()}
 
 
-PROXIES = {
-    "hexagon": {"impact": "hexagon"},  # the default data
-    "contact": {"impact": "contact"},  # MuJoCo's true contact points (an oracle)
-    "near_miss": {"near_miss": NEAR_MISS},  # the default data plus a near miss per collision
+PROXIES = {  # mode: (dataset folder, CollisionConfig options, TrainConfig.free_heading)
+    "hexagon": ("hexagon", {"impact": "hexagon"}, "robot"),  # the default data and training
+    "contact": ("contact", {"impact": "contact"}, "robot"),  # MuJoCo's true contact points
+    "near_miss": ("near_miss", {"near_miss": NEAR_MISS}, "robot"),  # plus a near miss per hit
+    "random_heading": ("hexagon", {"impact": "hexagon"}, "random"),  # free patches, any heading
+    "near_miss_random_heading": ("near_miss", {"near_miss": NEAR_MISS}, "random"),  # both
 }
 
 
 def proxies(modes: tuple[str, ...], examples: int, data_root: Path) -> dict:
-    """Test-room AP of the dilated FCN trained with the thesis recipe on proxy datasets of
-    ``examples`` examples from the same rooms and seed, one per mode of :data:`PROXIES`."""
+    """Test-room AP of the dilated FCN trained with the thesis recipe (10 epochs) on proxy
+    datasets of ``examples`` examples from the same rooms and seed, one per mode of
+    :data:`PROXIES`."""
     from canny_twin.learners.collision_fcn import EPOCHS, TrainConfig
 
     tests = [(occ, gt) for occ, gt, _ in B.split_maps("test").values()]
     out: dict = {"examples": examples, "epochs": EPOCHS}
     for mode in modes:
-        folder = data_root / f"oracle_{mode}_{examples}"
-        config = CollisionConfig(examples=examples, **PROXIES[mode])
+        data_name, options, free_heading = PROXIES[mode]
+        folder = data_root / f"oracle_{data_name}_{examples}"
+        config = CollisionConfig(examples=examples, **options)
         data = load_dataset(generate_dataset(folder, config, seed=0))
         index = data.select(split_seeds("train") + split_seeds("val"))
+        suffix = "" if free_heading == "robot" else f"_{free_heading}"
         model, info = B.train_model(
             "dilated_fcn",
             data,
             index,
-            TrainConfig(epochs=EPOCHS, seed=0),
-            cache=folder / "models" / f"dilated_fcn_e{EPOCHS}.pt",
+            TrainConfig(epochs=EPOCHS, seed=0, free_heading=free_heading),
+            cache=folder / "models" / f"dilated_fcn_e{EPOCHS}{suffix}.pt",
         )
         fused = [fcn.segment_fusions(model, occ) for occ, _ in tests]
         scores = B.scores_pr([f["max"] for f in fused], [g for _, g in tests])
@@ -277,7 +288,8 @@ def main(argv: list[str] | None = None) -> dict:
     if "oracle" in args.sections:
         res["oracle"] = proxies(("hexagon", "contact"), args.oracle_examples, root)
     if "near_miss" in args.sections:
-        res["near_miss"] = proxies(("hexagon", "near_miss"), args.oracle_examples, root)
+        modes = ("hexagon", "near_miss", "random_heading", "near_miss_random_heading")
+        res["near_miss"] = proxies(modes, args.oracle_examples, root)
     if "heading" in args.sections:
         res["heading"] = {str(mu): heading_errors(mu) for mu in (0.4, 1.0)}
         for mu, h in res["heading"].items():

@@ -14,6 +14,11 @@ collisions per 100 planned paths (30 pairs tried in each test room). Unless ``--
 also the original LeNet trained with the same recipe and data (cached too), segmented patch by
 patch (``lenet_patch``) and fully convolutionally with bilinear upsampling (``fcn_upsample``),
 as in the thesis one network serves both rows. Writes ``results/collision_full_dilated.json``.
+
+``--near-miss LO HI`` and ``--free-heading random`` train on the twin's examples instead (not in
+the thesis: ``CollisionConfig.near_miss``, ``fcn.TrainConfig.free_heading``); the dataset then
+lives under ``full_near_miss`` and the results go to ``collision_full_<variant>.json``, e.g.
+``collision_full_near_miss_random_heading.json``.
 """
 
 from __future__ import annotations

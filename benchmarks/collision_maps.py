@@ -19,6 +19,13 @@ instead of 10, Fig. 4.6 with n = 20, 40, 60, 80, 100 and 2 epochs, retraining wa
 the trained model for 1 epoch on the new examples (x100) and as many old ones (the thesis retrained
 from scratch), navigation in the 9 test rooms with 10 path pairs each. The dataset and every model
 are cached under ``--data`` (keyed by the dataset's checksum), so a repeated run evaluates only.
+
+``--recipe twin`` (:data:`RECIPES`; not in the thesis) trains every network on the twin's
+examples: a near miss per collision (``CollisionConfig.near_miss``) and free patches cut at
+random headings (``fcn.TrainConfig.free_heading``). Its results go to
+``results/collision_maps_twin.json`` and ``collision_maps_twin_*.png``. At the thesis' size it
+lifts the dilated FCN's AP from 59.8 to 75.3 (``collision_full_dilated.py``); the quick budgets
+are too small for it, so the default recipe stays the thesis'.
 """
 
 from __future__ import annotations
