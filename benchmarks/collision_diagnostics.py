@@ -246,13 +246,13 @@ def proxies(modes: tuple[str, ...], examples: int, data_root: Path) -> dict:
         config = CollisionConfig(examples=examples, **options)
         data = load_dataset(generate_dataset(folder, config, seed=0))
         index = data.select(split_seeds("train") + split_seeds("val"))
-        suffix = "" if free_heading == "robot" else f"_{free_heading}"
+        cfg = TrainConfig(epochs=EPOCHS, seed=0, free_heading=free_heading)
         model, info = B.train_model(
             "dilated_fcn",
             data,
             index,
-            TrainConfig(epochs=EPOCHS, seed=0, free_heading=free_heading),
-            cache=folder / "models" / f"dilated_fcn_e{EPOCHS}{suffix}.pt",
+            cfg,
+            cache=folder / "models" / f"dilated_fcn_e{EPOCHS}{B.model_suffix(cfg)}.pt",
         )
         fused = [fcn.segment_fusions(model, occ) for occ, _ in tests]
         scores = B.scores_pr([f["max"] for f in fused], [g for _, g in tests])

@@ -90,8 +90,7 @@ def main(argv: list[str] | None = None) -> dict:
     tag = f"{manifest['sha256'][:12]}_s0"
     index = data.select(split_seeds("train") + split_seeds("val"))
     cfg = fcn.TrainConfig(epochs=fcn.EPOCHS, seed=0, free_heading=args.free_heading)
-    if args.free_heading != "robot":
-        tag += f"_{args.free_heading}"
+    tag += B.model_suffix(cfg)
     model, info = B.train_model(
         "dilated_fcn", data, index, cfg, cache=data_dir / "models" / f"dilated_fcn_e10_{tag}.pt"
     )

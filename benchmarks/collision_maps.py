@@ -153,6 +153,11 @@ def patch_source(
     return patches_of, len(labels)
 
 
+def model_suffix(cfg: fcn.TrainConfig) -> str:
+    """What a cached model's file name adds for a training option off the thesis recipe."""
+    return "" if cfg.free_heading == "robot" else f"_{cfg.free_heading}"
+
+
 def train_model(
     arch: str,
     data: CollisionDataset,
@@ -478,9 +483,8 @@ def main(argv: list[str] | None = None) -> dict:
             res["generation_s_default"] = full["generation_s"]
     data = load_dataset(path)
     res["dataset"] = manifest["counts"]
-    tag = f"{manifest['sha256'][:12]}_s{args.seed}"
-    if free_heading != "robot":
-        tag += f"_{free_heading}"
+    cfg = fcn.TrainConfig(epochs=epochs, seed=args.seed, free_heading=free_heading)
+    tag = f"{manifest['sha256'][:12]}_s{args.seed}{model_suffix(cfg)}"
     models = data_dir / "models"
     print(
         f"dataset: {manifest['counts']} in {res['generation_s']:.1f} s"
@@ -495,7 +499,6 @@ def main(argv: list[str] | None = None) -> dict:
     train_rooms = split_seeds("train")
     val_rooms = split_seeds("val")
     index = data.select(train_rooms + val_rooms)
-    cfg = fcn.TrainConfig(epochs=epochs, seed=args.seed, free_heading=free_heading)
     dilated, info = train_model(
         "dilated_fcn", data, index, cfg, cache=models / f"dilated_fcn_e{epochs}_{tag}.pt"
     )
