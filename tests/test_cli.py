@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from canny_twin import cli
+from canny_twin import cli, reproduce
 from canny_twin.replay import read_entity_paths, read_time_points
 
 
@@ -35,5 +35,5 @@ def test_reproduce_model_stage_writes_a_report(tmp_path):
     "name", ["sim_speed", "social_navigation", "force_filters", "collision_maps"]
 )
 def test_every_benchmark_imports_as_a_main_job_stage(name):
-    module = cli._benchmark(name)
+    module = reproduce._benchmark(name)
     assert hasattr(module, "main")
