@@ -19,7 +19,8 @@ import math
 import sys
 from pathlib import Path
 
-from canny_twin.reproduce import REPO, STAGES, cmd_reproduce
+from canny_twin.reproduce import add_arguments as add_reproduce_arguments
+from canny_twin.reproduce import cmd_reproduce
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -62,10 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="canny-twin", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     rep = sub.add_parser("reproduce", help="the main job: data, training, evaluation, report")
-    rep.add_argument("--full", action="store_true", help="full budgets instead of the quick ones")
-    rep.add_argument("--out", type=Path, default=REPO / "runs" / "reproduce",
-                     help="folder for the report and replays")  # fmt: skip
-    rep.add_argument("--stages", nargs="+", choices=list(STAGES), default=list(STAGES))
+    add_reproduce_arguments(rep)
     rep.set_defaults(func=cmd_reproduce)
     rpl = sub.add_parser("replay", help="write a rerun replay of the demo episode")
     rpl.add_argument("--floor", choices=list(FLOORS), default="vinyl")

@@ -208,6 +208,16 @@ def write_report(path: Path, sections: dict[str, list[tuple[str, str, str]]], wa
     tmp.replace(path)
 
 
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``canny-twin reproduce``."""
+    parser.add_argument(
+        "--full", action="store_true", help="full budgets instead of the quick ones"
+    )
+    parser.add_argument("--out", type=Path, default=REPO / "runs" / "reproduce",
+                        help="folder for the report and replays")  # fmt: skip
+    parser.add_argument("--stages", nargs="+", choices=list(STAGES), default=list(STAGES))
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     sections, wall = {}, {}
