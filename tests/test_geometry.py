@@ -178,14 +178,78 @@ def test_wheel_rejects_non_convex_or_unsampled_rims(kwargs):
         lobed_wheel(**kwargs)
 
 
-def test_stl_files_are_current_and_watertight():
+def _make_meshes():
     spec = importlib.util.spec_from_file_location("make_meshes", ASSETS / "make_meshes.py")
     make_meshes = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(make_meshes)
+    return make_meshes
+
+
+def test_stl_files_are_current_and_watertight():
+    # Current means the same geometry within make_meshes.TOLERANCE (1 um), not the same bytes:
+    # the shell's corners at 90 and 270 degrees have x = 0 up to LAPACK round-off (~1e-16 m)
+    # whose value depends on the OpenBLAS kernel, and float32 keeps such tiny numbers exactly.
+    make_meshes = _make_meshes()
     assert make_meshes.main(["--check"]) == 0
     for name, mesh_now in [("shell.stl", hexagonal_prism()), ("wheel.stl", lobed_wheel())]:
-        mesh = trimesh.load_mesh(ASSETS / "meshes" / name)
+        path = ASSETS / "meshes" / name
+        on_disk = make_meshes.stl_triangles(path.read_bytes())
+        regenerated = make_meshes.stl_triangles(make_meshes.mesh_bytes(mesh_now))
+        assert make_meshes.mesh_deviation(on_disk, regenerated) <= make_meshes.TOLERANCE
+        mesh = trimesh.load_mesh(path)
         assert mesh.is_watertight and len(mesh.faces) == len(mesh_now.faces)
+
+
+def test_mesh_tolerance_lies_between_float32_steps_and_a_millimetre():
+    make_meshes = _make_meshes()
+    largest = max(np.abs(m.vertices).max() for m in (hexagonal_prism(), lobed_wheel()))
+    # One float32 step of the largest coordinate (a last-bit change can flip a rounding) passes,
+    assert np.spacing(np.float32(largest)) < 0.2 * make_meshes.TOLERANCE
+    # and a 1 mm change of a dimension is 1000 tolerances.
+    assert make_meshes.TOLERANCE <= 1e-6
+
+
+@pytest.mark.parametrize("name", ["shell.stl", "wheel.stl"])
+def test_mesh_comparison_ignores_order_and_round_off_but_not_a_millimetre(tmp_path, name):
+    make_meshes = _make_meshes()
+    build = {"shell.stl": hexagonal_prism, "wheel.stl": lobed_wheel}[name]
+    data = make_meshes.mesh_bytes(build())
+    tri = make_meshes.stl_triangles(data)
+    rng = np.random.default_rng(9)
+    # Same geometry: triangles shuffled and each started at another vertex (same winding),
+    # plus one float32 step and the ~1e-16 m LAPACK round-off seen on zero coordinates.
+    shuffled = np.roll(tri[rng.permutation(len(tri))], 1, axis=1)
+    assert make_meshes.mesh_deviation(shuffled, tri) == 0.0
+    noisy = tri + np.spacing(np.abs(tri).astype(np.float32)) * rng.choice([-1, 1], tri.shape)
+    noisy += 1e-16 * rng.choice([-1, 1], tri.shape)
+    assert 0.0 < make_meshes.mesh_deviation(noisy, tri) <= make_meshes.TOLERANCE
+    # A flipped face, a missing face, or any dimension changed by 1 mm is stale.
+    flipped = tri.copy()
+    flipped[0] = flipped[0, ::-1]
+    assert make_meshes.mesh_deviation(flipped, tri) > make_meshes.TOLERANCE
+    assert make_meshes.mesh_deviation(tri[1:], tri) == math.inf
+    # (change in m, mesh): the ripple changes by 0.1 mm only, more makes the rim non-convex.
+    if name == "shell.stl":
+        changed = [
+            (1e-3, hexagonal_prism(SHELL_CIRCUMRADIUS + 1e-3)),
+            (1e-3, hexagonal_prism(length=SHELL_LENGTH + 1e-3)),
+        ]
+    else:
+        changed = [
+            (1e-3, lobed_wheel(radius=WHEEL_RADIUS + 1e-3)),
+            (1e-3, lobed_wheel(width=WHEEL_WIDTH + 1e-3)),
+            (1e-3, lobed_wheel(crown=WHEEL_CROWN + 1e-3)),
+            (1e-4, lobed_wheel(ripple=WHEEL_RIPPLE + 1e-4)),
+        ]
+    path = tmp_path / name
+    path.write_bytes(data)
+    assert make_meshes.is_current(path, data)
+    for change, mesh in changed:
+        stale = make_meshes.mesh_bytes(mesh)
+        deviation = make_meshes.mesh_deviation(make_meshes.stl_triangles(stale), tri)
+        assert deviation >= 0.5 * change  # a width change moves each edge ring by half of it
+        assert not make_meshes.is_current(path, stale)
+    assert not make_meshes.is_current(tmp_path / "missing.stl", data)
 
 
 # --- Line of action (Eq. 3.1-3.4) ---------------------------------------------------------------
