@@ -1,7 +1,9 @@
-"""The ``canny-twin`` command line: the main reproduction job and replays.
+"""The ``canny-twin`` command line: the main reproduction job, replays and datasets.
 
     canny-twin reproduce [--full] [--out runs/reproduce]   generate, train, evaluate, report
     canny-twin replay [--floor stone] [--seconds 14] --out demo.rrd
+    canny-twin generate force [--out data/force] [--sets all] [--scale 1]   Table 3.1 suite
+    canny-twin generate collision [--out data/collision] [--examples 200000]   Sec. 4.4.1 data
     canny-twin info                                        the model's key figures
 
 ``reproduce`` runs every stage on a quick default that finishes in minutes: the model on each
@@ -10,15 +12,32 @@ benchmark, the chapter-3 force filters, and chapter 5 (IRL on the study's real d
 then simulated participants in the twin). It writes the benchmarks' JSON and PNGs to
 ``<out>/results/`` (``results/`` in the repository holds the full runs) and ``<out>/report.md``,
 which puts the thesis' figures beside ours. Each chapter adds its stage to ``STAGES``.
+
+``generate <kind> ...`` hands the rest of the command line to the generator's own ``main``
+(``canny-twin generate force --help`` lists its options); the kinds are :data:`GENERATORS`.
+
+Arguments are checked when they are parsed, by the ``type=`` functions of
+:mod:`canny_twin.cli_args`, the same ones for every subcommand: a bad one ends the command with
+one line naming it and what is allowed, exit code 2. Seeds are integers >= 0, worker counts
+>= 1, durations and scales finite and > 0, name lists (``--sets``) non-empty and known.
+
+Output paths, one rule for every subcommand:
+
+- a file output (``replay --out demo.rrd``) may exist and is then replaced; its missing parent
+  folders are created; it must carry its format's suffix (``.rrd`` for replays);
+- an output folder (``generate ... --out``, ``reproduce --out``) is created, with its parents,
+  if missing, and added to if it exists;
+- an existing path of the wrong kind (a folder where a file is expected, a file where a folder
+  is, or a file among the parents) or a location this process cannot write to is an error
+  naming the argument, before anything runs.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import sys
-from pathlib import Path
 
+from canny_twin.cli_args import make_parent, non_negative_int, output_file, positive_float
 from canny_twin.reproduce import add_arguments as add_reproduce_arguments
 from canny_twin.reproduce import cmd_reproduce
 
@@ -26,12 +45,8 @@ from canny_twin.reproduce import cmd_reproduce
 def cmd_replay(args: argparse.Namespace) -> int:
     from canny_twin.demo import run_demo
 
-    if not math.isfinite(args.seconds) or args.seconds <= 0:
-        raise SystemExit(f"--seconds must be a positive number, got {args.seconds}")
-    if not args.out.parent.exists():
-        raise SystemExit(f"output folder {args.out.parent} does not exist")
     summary = run_demo(floor=args.floor, seconds=args.seconds, seed=args.seed,
-                       replay_path=args.out)  # fmt: skip
+                       replay_path=make_parent(args.out))  # fmt: skip
     print(f"wrote {summary.replay}: {summary.steps} steps on {summary.floor}")
     return 0
 
@@ -48,7 +63,14 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
-GENERATORS = {"force": "canny_twin.force_data"}  # dataset kind -> module with main(argv)
+GENERATORS = {  # dataset kind -> module with main(argv)
+    "force": "canny_twin.force_data",
+    "collision": "canny_twin.collision_data",
+}
+GENERATOR_HELP = {
+    "force": "the force datasets of thesis Table 3.1 (HDF5 + JSON manifest per set)",
+    "collision": "collision examples and maps of Sec. 4.4.1 in furnished rooms (HDF5 + manifest)",
+}
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
@@ -67,14 +89,20 @@ def build_parser() -> argparse.ArgumentParser:
     rep.set_defaults(func=cmd_reproduce)
     rpl = sub.add_parser("replay", help="write a rerun replay of the demo episode")
     rpl.add_argument("--floor", choices=list(FLOORS), default="vinyl")
-    rpl.add_argument("--seconds", type=float, default=14.0)
-    rpl.add_argument("--seed", type=int, default=0)
-    rpl.add_argument("--out", type=Path, required=True, help="the .rrd file to write")
+    rpl.add_argument("--seconds", type=positive_float, default=14.0, help="episode length, s")
+    rpl.add_argument("--seed", type=non_negative_int, default=0, help="episode seed (>= 0)")
+    rpl.add_argument("--out", type=output_file(".rrd"), required=True,
+                     help="the .rrd file to write (missing folders are created)")  # fmt: skip
     rpl.set_defaults(func=cmd_replay)
-    gen = sub.add_parser("generate", help="generate a dataset (force: the Table 3.1 suite)",
-                         add_help=False)  # fmt: skip
-    gen.add_argument("kind", choices=list(GENERATORS))
-    gen.add_argument("rest", nargs=argparse.REMAINDER, help="the generator's own arguments")
+    gen = sub.add_parser(
+        "generate",
+        help="generate a dataset: " + ", ".join(GENERATORS),
+        description="Generate a dataset. `canny-twin generate KIND --help` lists KIND's options.",
+    )
+    kinds = gen.add_subparsers(dest="kind", required=True, metavar="KIND")
+    for kind, text in GENERATOR_HELP.items():
+        # no options of its own: the generator's main() parses the rest (its --help included)
+        kinds.add_parser(kind, help=text, add_help=False)
     gen.set_defaults(func=cmd_generate)
     info = sub.add_parser("info", help="print the model's key figures")
     info.add_argument("--floor", choices=list(FLOORS), default="vinyl")
@@ -83,7 +111,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    # argparse.REMAINDER cannot take a generator's options when they come first (`generate force
+    # --out x`), so the generators' arguments are the ones no parser here knows
+    args, rest = parser.parse_known_args(argv)
+    if args.command == "generate":
+        args.rest = rest
+    elif rest:
+        parser.error(f"unrecognized arguments: {' '.join(rest)}")
     return int(args.func(args))
 
 

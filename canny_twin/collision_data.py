@@ -641,3 +641,72 @@ def load_dataset(path: str | Path) -> CollisionDataset:
     if any(len(v) != n for v in examples.values()) or n == 0:
         raise ValueError(f"collision dataset {path} has inconsistent example arrays")
     return CollisionDataset(examples, occ, gt, grids, config)
+
+
+# --- command line --------------------------------------------------------------------------------
+def main(argv: Sequence[str] | None = None) -> int:
+    """``canny-twin generate collision``: the collision examples and maps (Sec. 4.4.1)."""
+    import argparse
+
+    from canny_twin.cli_args import (
+        make_folder,
+        name_list,
+        non_negative_int,
+        output_folder,
+        positive_int,
+    )
+    from canny_twin.floors import FLOORS
+    from canny_twin.rooms import SPLIT_SIZES
+
+    default = CollisionConfig()
+    parser = argparse.ArgumentParser(
+        prog="canny-twin generate collision",
+        description="Generate the self-supervised collision examples of thesis Sec. 4.4.1 with "
+        "the rooms' occupancy and ground-truth maps (collisions.h5 + manifest.json). An "
+        "interrupted run continues from its finished rooms.",
+    )
+    parser.add_argument(
+        "--out",
+        type=output_folder,
+        default="data/collision",
+        help="output folder, created if missing (default: data/collision)",
+    )
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="dataset seed (>= 0)")
+    parser.add_argument(
+        "--examples",
+        type=positive_int,
+        default=default.examples,
+        help=f"examples over all rooms (default {default.examples:,}; thesis {THESIS_EXAMPLES:,})",
+    )
+    parser.add_argument(
+        "--splits",
+        type=name_list(SPLIT_SIZES),
+        default=",".join(default.splits),
+        help=f"comma-separated room splits from {', '.join(SPLIT_SIZES)}, or 'all' "
+        f"(default: {','.join(default.splits)})",
+    )
+    parser.add_argument("--floor", choices=list(FLOORS), default=default.floor)
+    parser.add_argument("--workers", type=positive_int, default=2, help="worker processes (>= 1)")
+    parser.add_argument("--quiet", action="store_true", help="no line per finished room")
+    args = parser.parse_args(argv)
+    config = dataclasses.replace(
+        default, examples=args.examples, splits=tuple(args.splits), floor=args.floor
+    )
+    start = time.perf_counter()
+    path = generate_dataset(
+        make_folder(args.out),
+        config,
+        seed=args.seed,
+        workers=args.workers,
+        log=(lambda line: None) if args.quiet else print,
+    )
+    counts = json.loads((args.out / "manifest.json").read_text())["counts"]
+    print(
+        f"wrote {path}: {counts['examples']} examples, {counts['positives']} perceived collisions, "
+        f"in {time.perf_counter() - start:.1f} s"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -57,6 +57,14 @@ from typing import Any
 import numpy as np
 
 from canny_twin import constants as C
+from canny_twin.cli_args import (
+    make_folder,
+    name_list,
+    non_negative_int,
+    output_folder,
+    positive_float,
+    positive_int,
+)
 from canny_twin.floors import Floor, get_floor
 from canny_twin.force_stick import PressConfig
 
@@ -661,14 +669,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="canny-twin generate force",
         description="Generate the force datasets of thesis Table 3.1 (HDF5 + JSON manifest).",
     )
-    parser.add_argument("--out", type=Path, default=Path("data/force"), help="output folder")
-    parser.add_argument("--seed", type=int, default=0, help="suite seed (each set derives its own)")
-    parser.add_argument("--scale", type=float, default=1.0, help="fraction of the thesis' sizes")
-    parser.add_argument("--sets", default="all", help="comma-separated set names, or 'all'")
-    parser.add_argument("--workers", type=int, default=2, help="worker processes")
+    parser.add_argument(
+        "--out",
+        type=output_folder,
+        default="data/force",
+        help="output folder, created if missing (default: data/force)",
+    )
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, help="suite seed (each set derives its own)"
+    )
+    parser.add_argument(
+        "--scale", type=positive_float, default=1.0, help="fraction of the thesis' sizes (> 0)"
+    )
+    parser.add_argument(
+        "--sets",
+        type=name_list(SUITE),
+        default="all",
+        help=f"comma-separated set names, or 'all' (default); sets: {', '.join(SUITE)}",
+    )
+    parser.add_argument("--workers", type=positive_int, default=2, help="worker processes (>= 1)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
-    sets = None if args.sets == "all" else [s.strip() for s in args.sets.split(",") if s.strip()]
+    make_folder(args.out)
+    sets = args.sets
     start = time.perf_counter()
     try:
         manifests = generate_suite(

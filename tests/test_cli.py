@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
 import pytest
 
-from canny_twin import cli, reproduce
+from canny_twin import cli, cli_args, reproduce
 from canny_twin.replay import read_entity_paths, read_time_points
 
 
@@ -20,9 +26,11 @@ def test_replay_command_writes_robot_plots_and_force_arrows(tmp_path):
     assert len(read_time_points(out)) == 125  # 2.5 s at 50 Hz
 
 
-def test_replay_into_a_missing_folder_fails_clearly(tmp_path):
-    with pytest.raises(SystemExit, match="does not exist"):
-        cli.main(["replay", "--seconds", "1", "--out", str(tmp_path / "no" / "demo.rrd")])
+def test_replay_into_a_missing_folder_creates_it(tmp_path):
+    # the output rule (canny_twin.cli): a file output's missing parent folders are created
+    out = tmp_path / "no" / "such" / "demo.rrd"
+    assert cli.main(["replay", "--seconds", "0.2", "--out", str(out)]) == 0
+    assert out.is_file()
 
 
 def test_reproduce_model_stage_writes_a_report(tmp_path):
@@ -37,3 +45,210 @@ def test_reproduce_model_stage_writes_a_report(tmp_path):
 def test_every_benchmark_imports_as_a_main_job_stage(name):
     module = reproduce._benchmark(name)
     assert hasattr(module, "main")
+
+
+# --- help ----------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("argv", "shows"),
+    [
+        ([], ["reproduce", "replay", "generate", "info"]),
+        (["reproduce"], ["--stages", "--out"]),
+        (["replay"], ["--seconds", "--seed", "--out", ".rrd"]),
+        (["generate"], ["force", "collision"]),
+        (["generate", "force"], ["--sets", "--scale", "--workers", "vinyl_rest_test"]),
+        (["generate", "collision"], ["--examples", "--splits", "--workers"]),
+        (["info"], ["--floor"]),
+    ],
+)
+def test_every_help_exits_0_and_lists_the_options(argv, shows, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        cli.main([*argv, "--help"])
+    assert exit_.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: canny-twin")
+    for text in shows:
+        assert text in out, text
+
+
+# --- bad arguments: exit 2, one line naming the argument and what is allowed, no traceback --------
+
+
+def _bad(argv: list[str], capsys) -> str:
+    """Run ``argv``, expect exit 2, return the one error line."""
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(argv)
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    lines = [line for line in err.splitlines() if "error:" in line]
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+@pytest.fixture
+def a_file(tmp_path: Path) -> Path:
+    path = tmp_path / "notes.txt"
+    path.write_text("not a folder\n")
+    return path
+
+
+REPLAY = ["replay", "--seconds", "0.2"]
+FORCE = ["generate", "force", "--quiet", "--workers", "1"]
+COLLISION = ["generate", "collision", "--quiet", "--workers", "1"]
+
+
+@pytest.mark.parametrize(
+    ("args", "name", "allowed"),
+    [
+        (["--seed", "-3"], "--seed", ">= 0, got -3"),
+        (["--seed", "two"], "--seed", "integer"),
+        (["--seconds", "0"], "--seconds", "> 0"),
+        (["--seconds", "-1"], "--seconds", "> 0"),
+        (["--seconds", "nan"], "--seconds", "finite"),
+        (["--seconds", "inf"], "--seconds", "finite"),
+        (["--seconds", "abc"], "--seconds", "number"),
+    ],
+)
+def test_replay_rejects_bad_numbers(args, name, allowed, tmp_path, capsys):
+    line = _bad([*REPLAY, *args, "--out", str(tmp_path / "demo.rrd")], capsys)
+    assert f"argument {name}:" in line and allowed in line
+    assert not (tmp_path / "demo.rrd").exists()
+
+
+def test_replay_out_must_be_an_rrd_file_in_a_writable_place(tmp_path, a_file, capsys):
+    line = _bad([*REPLAY, "--out", str(tmp_path)], capsys)  # an existing folder
+    assert "argument --out:" in line and "is a folder" in line and ".rrd" in line
+    line = _bad([*REPLAY, "--out", str(tmp_path / "demo.txt")], capsys)  # wrong suffix
+    assert "argument --out:" in line and "must be a .rrd file" in line
+    line = _bad([*REPLAY, "--out", str(a_file / "demo.rrd")], capsys)  # a file as its folder
+    assert "argument --out:" in line and "is a file" in line
+    line = _bad([*REPLAY, "--out", str(tmp_path / "new" / "demo.rrd"), "--seed", "-1"], capsys)
+    assert "argument --seed:" in line
+    assert not (tmp_path / "new").exists()  # parsing creates nothing
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="uses /proc as read-only")
+def test_an_unwritable_output_location_is_an_error_naming_the_argument(capsys):
+    line = _bad([*REPLAY, "--out", "/proc/canny-twin/demo.rrd"], capsys)
+    assert "argument --out:" in line and "cannot write" in line
+    line = _bad([*FORCE, "--out", "/proc/canny-twin"], capsys)
+    assert "argument --out:" in line and "cannot write" in line
+
+
+def test_an_unwritable_folder_is_an_error_even_where_os_access_says_yes(tmp_path, monkeypatch):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+
+    def refuse(*args, **kwargs):
+        raise PermissionError("read-only")
+
+    monkeypatch.setattr(cli_args.tempfile, "TemporaryFile", refuse)
+    with pytest.raises(argparse.ArgumentTypeError, match="cannot write to"):
+        cli_args.output_folder(str(locked))
+    with pytest.raises(argparse.ArgumentTypeError, match="cannot write to"):
+        cli_args.output_file(".rrd")(str(locked / "a" / "demo.rrd"))
+
+
+@pytest.mark.parametrize(
+    ("args", "name", "allowed"),
+    [
+        (["--workers", "0"], "--workers", ">= 1, got 0"),
+        (["--workers", "-2"], "--workers", ">= 1, got -2"),
+        (["--seed", "-1"], "--seed", ">= 0"),
+        (["--scale", "0"], "--scale", "> 0"),
+        (["--scale", "-0.5"], "--scale", "> 0"),
+        (["--scale", "nan"], "--scale", "finite"),
+        (["--sets", ","], "--sets", "vinyl_motion_train"),
+        (["--sets", ""], "--sets", "vinyl_motion_train"),
+        (["--sets", "marble_motion_test"], "--sets", "carpet_motion_test"),
+        (["--sets", "vinyl_rest_test,marble"], "--sets", "'marble'"),
+    ],
+)
+def test_generate_force_rejects_bad_arguments(args, name, allowed, tmp_path, capsys):
+    line = _bad([*FORCE, "--out", str(tmp_path / "force"), *args], capsys)
+    assert f"argument {name}:" in line and allowed in line
+    assert line.startswith("canny-twin generate force: error:")
+    assert not (tmp_path / "force").exists()
+
+
+def test_generate_force_out_must_be_a_folder(a_file, capsys):
+    line = _bad([*FORCE, "--out", str(a_file)], capsys)
+    assert "argument --out:" in line and "is a file; expected a folder" in line
+    line = _bad([*FORCE, "--out", str(a_file / "force")], capsys)
+    assert "argument --out:" in line and "is a file" in line
+
+
+@pytest.mark.parametrize(
+    ("args", "name", "allowed"),
+    [
+        (["--workers", "0"], "--workers", ">= 1"),
+        (["--seed", "-5"], "--seed", ">= 0"),
+        (["--examples", "0"], "--examples", ">= 1"),
+        (["--splits", ","], "--splits", "train, val, test"),
+        (["--splits", "holdout"], "--splits", "train, val, test"),
+        (["--floor", "marble"], "--floor", "vinyl"),
+    ],
+)
+def test_generate_collision_rejects_bad_arguments(args, name, allowed, tmp_path, capsys):
+    line = _bad([*COLLISION, "--out", str(tmp_path / "c"), *args], capsys)
+    assert f"argument {name}:" in line and allowed in line
+
+
+def test_generate_collision_out_must_be_a_folder(a_file, capsys):
+    line = _bad([*COLLISION, "--out", str(a_file)], capsys)
+    assert "argument --out:" in line and "expected a folder" in line
+
+
+def test_unknown_kind_and_unknown_option_exit_2(capsys):
+    line = _bad(["generate", "marble"], capsys)
+    assert "KIND" in line and "force" in line and "collision" in line
+    line = _bad(["info", "--bogus"], capsys)
+    assert "--bogus" in line
+
+
+# --- generate collision: the options reach generate_dataset; the output folder is created -------
+
+
+def test_generate_collision_passes_options_and_creates_its_folder(tmp_path, monkeypatch, capsys):
+    import canny_twin.collision_data as cd
+
+    calls = {}
+
+    def fake(out_dir, config, *, seed, workers, log):
+        calls.update(out=Path(out_dir), config=config, seed=seed, workers=workers)
+        assert Path(out_dir).is_dir()
+        counts = {"examples": config.examples, "positives": 3}
+        (Path(out_dir) / "manifest.json").write_text(json.dumps({"counts": counts}))
+        return Path(out_dir) / "collisions.h5"
+
+    monkeypatch.setattr(cd, "generate_dataset", fake)
+    out = tmp_path / "data" / "collision"
+    argv = ["--out", str(out), "--examples", "40", "--splits", "test,val,test", "--seed", "7"]
+    assert cli.main([*COLLISION, *argv, "--floor", "stone"]) == 0
+    assert calls["out"] == out and calls["seed"] == 7 and calls["workers"] == 1
+    assert calls["config"].examples == 40 and calls["config"].splits == ("test", "val")
+    assert calls["config"].floor == "stone"
+    assert "40 examples" in capsys.readouterr().out
+
+
+# --- the helpers themselves ----------------------------------------------------------------------
+
+
+def test_name_list_all_keeps_the_allowed_order_and_drops_duplicates():
+    parse = cli_args.name_list(["a", "b", "c"])
+    assert parse("all") == ["a", "b", "c"]
+    assert parse(" c, a ,c,") == ["c", "a"]
+
+
+def test_output_helpers_check_only_and_the_command_creates(tmp_path):
+    target = cli_args.output_file(".rrd")(str(tmp_path / "x" / "y" / "demo.rrd"))
+    folder = cli_args.output_folder(str(tmp_path / "f" / "g"))
+    assert not (tmp_path / "x").exists() and not (tmp_path / "f").exists()
+    assert cli_args.make_parent(target) == target and target.parent.is_dir()
+    assert cli_args.make_folder(folder) == folder and folder.is_dir()
+    existing = tmp_path / "old.rrd"
+    existing.write_bytes(b"")
+    assert cli_args.output_file(".rrd")(str(existing)) == existing  # replaced, not refused
+    assert math.isclose(cli_args.positive_float("1e-3"), 1e-3)

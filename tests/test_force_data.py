@@ -172,10 +172,11 @@ def test_suite_sizes_are_those_of_table_3_1() -> None:
 def test_cli_generates_the_requested_sets_and_prints_their_statistics(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
+    out = tmp_path / "missing" / "force"  # an output folder is created with its parents
     code = fd.main(
         [
             "--out",
-            str(tmp_path),
+            str(out),
             "--scale",
             "0.005",
             "--sets",
@@ -186,7 +187,9 @@ def test_cli_generates_the_requested_sets_and_prints_their_statistics(
         ]
     )
     assert code == 0
-    assert (tmp_path / "carpet_motion_test.h5").is_file()
+    assert (out / "carpet_motion_test.h5").is_file()
     assert "carpet_motion_test" in capsys.readouterr().out
-    with pytest.raises(SystemExit):
+    with pytest.raises(SystemExit) as exit_:
         fd.main(["--out", str(tmp_path), "--sets", "marble_motion_test"])
+    assert exit_.value.code == 2
+    assert "argument --sets: unknown name 'marble_motion_test'" in capsys.readouterr().err
