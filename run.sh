@@ -1,15 +1,42 @@
 #!/usr/bin/env bash
-# The one entry point on a fresh machine: creates .venv, installs the package (CPU PyTorch pinned,
-# headless GL from Debian packages if missing), then runs the main job or the tests.
-#   bash run.sh reproduce [--full]    generate, train, evaluate, write the report and replays
-#   bash run.sh test [pytest args]    the test suite (headless, a few minutes)
+# The one entry point on a fresh machine: creates .venv with exactly the tested dependency set
+# (requirements.lock), picks a headless GL backend (Debian packages if none works), then runs the
+# main job or the tests.
+#   bash run.sh reproduce [--full] [...]   generate, train, evaluate, write the report and replays
+#   bash run.sh test [pytest args]         the test suite (headless, a few minutes)
+#   bash run.sh newest [pytest args]       the tests on the newest versions pyproject allows
+#                                          (separate .venv-newest): finds dependency drift
+#   bash run.sh lock [pip specs]           rewrite requirements.lock from a fresh resolve
+#                                          (e.g. `bash run.sh lock mujoco==4.0.1`)
 set -euo pipefail
 cd "$(dirname "$0")"
-VENV=.venv
-PY="$VENV/bin/python"
+LOCK=requirements.lock
+# PyTorch's CPU build: this machine carries its wheel on disk, which pip finds for this exact
+# pin; an unpinned torch pulls the multi-GB CUDA build. pyproject keeps torch>=2.2 open.
+TORCH=torch==2.13.0
 
-probe_gl() {  # succeeds when MuJoCo can render offscreen with backend $1
-  MUJOCO_GL="$1" "$PY" - <<'PYEOF' >/dev/null 2>&1
+say() { echo "set-up: $*" >&2; }
+
+pip_quiet() {  # pip into venv $1 with its output in $1/setup.log, shown only when it fails
+  local venv="$1"; shift
+  if ! "$venv/bin/python" -m pip "$@" >>"$venv/setup.log" 2>&1; then
+    tail -n 40 "$venv/setup.log" >&2
+    echo "set-up: pip $* failed; the whole log is $venv/setup.log" >&2
+    exit 1
+  fi
+}
+
+make_venv() {  # make_venv DIR: a venv with a current pip
+  if [ ! -x "$1/bin/python" ]; then
+    python3 -m venv "$1"
+    say "created $1 ($("$1/bin/python" -V))"
+  fi
+  : >"$1/setup.log"
+  pip_quiet "$1" install --upgrade pip
+}
+
+probe_gl() {  # succeeds when MuJoCo can render offscreen with backend $2 in venv $1
+  MUJOCO_GL="$2" "$1/bin/python" - <<'PYEOF' >/dev/null 2>&1
 import mujoco
 model = mujoco.MjModel.from_xml_string("<mujoco><worldbody><geom size='1'/></worldbody></mujoco>")
 with mujoco.Renderer(model, 16, 16) as renderer:
@@ -18,37 +45,80 @@ with mujoco.Renderer(model, 16, 16) as renderer:
 PYEOF
 }
 
-choose_gl() {
+choose_gl() {  # export a MUJOCO_GL that renders headless in venv $1
+  local venv="$1" gl
+  if [ -n "${MUJOCO_GL:-}" ] && probe_gl "$venv" "$MUJOCO_GL"; then
+    say "MuJoCo GL backend: $MUJOCO_GL (from MUJOCO_GL)"; return
+  fi
   for gl in egl osmesa; do
-    if probe_gl "$gl"; then export MUJOCO_GL="$gl"; return; fi
+    if probe_gl "$venv" "$gl"; then
+      export MUJOCO_GL="$gl"; say "MuJoCo GL backend: $gl (override with MUJOCO_GL=...)"; return
+    fi
   done
   if command -v apt-get >/dev/null 2>&1; then
-    SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
-    echo "installing headless GL (libegl1, libgl1, libosmesa6) ..." >&2
-    $SUDO apt-get update -qq && $SUDO apt-get install -y -qq libegl1 libgl1 libosmesa6 >/dev/null
+    local sudo=""; [ "$(id -u)" -ne 0 ] && sudo="sudo"
+    say "installing headless GL from Debian (libegl1 libgl1 libosmesa6)"
+    $sudo apt-get update -qq >/dev/null && $sudo apt-get install -y -qq libegl1 libgl1 libosmesa6 >/dev/null
     for gl in egl osmesa; do
-      if probe_gl "$gl"; then export MUJOCO_GL="$gl"; return; fi
+      if probe_gl "$venv" "$gl"; then export MUJOCO_GL="$gl"; say "MuJoCo GL backend: $gl"; return; fi
     done
   fi
-  echo "warning: no headless GL backend; rendering tests will be skipped" >&2
+  say "warning: no headless GL backend works; rendering tests will be skipped"
   export MUJOCO_GL=egl
 }
 
-setup() {
-  [ -x "$PY" ] || python3 -m venv "$VENV"
-  stamp="$VENV/.canny-twin-installed"
-  want="$(sha256sum pyproject.toml | cut -d' ' -f1)"
-  if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
-    "$PY" -m pip install -q --upgrade pip
-    "$PY" -m pip install -q torch==2.13.0  # the CPU build on disk; unpinned pulls CUDA
-    "$PY" -m pip install -q -e ".[dev]"
-    echo "$want" > "$stamp"
+setup() {  # .venv holds exactly requirements.lock plus this package (editable)
+  local venv=.venv stamp=.venv/.canny-twin-installed want
+  want="$(cat "$LOCK" pyproject.toml | sha256sum | cut -d' ' -f1)"
+  if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
+    say "$venv already holds $LOCK ($(grep -c '==' "$LOCK") packages)"
+  else
+    make_venv "$venv"
+    say "installing $LOCK ($(grep -c '==' "$LOCK") pinned packages) into $venv"
+    pip_quiet "$venv" install -r "$LOCK"
+    pip_quiet "$venv" install --no-deps -e .
+    pip_quiet "$venv" check
+    echo "$want" >"$stamp"
   fi
-  choose_gl
+  choose_gl "$venv"
+}
+
+newest() {  # .venv-newest: the newest versions pyproject allows (torch pinned as above)
+  local venv=.venv-newest
+  make_venv "$venv"
+  say "installing the newest allowed versions into $venv"
+  pip_quiet "$venv" install "$TORCH"
+  pip_quiet "$venv" install --upgrade --upgrade-strategy eager -e ".[dev]"
+  pip_quiet "$venv" check
+  "$venv/bin/python" -m pip freeze --exclude-editable | sed 's/+cpu$//' | sort -f >"$venv/freeze.txt"
+  say "versions that differ from $LOCK:"
+  grep -v '^#' "$LOCK" | sort -f | diff - "$venv/freeze.txt" | sed -n 's/^> /  newest: /p' >&2 || true
+  choose_gl "$venv"
+}
+
+lock() {  # resolve pyproject (+ extra pins) in a scratch venv and write requirements.lock
+  local venv
+  venv="$(mktemp -d)/venv"
+  make_venv "$venv"
+  say "resolving pyproject.toml${*:+ with $*} in $venv"
+  pip_quiet "$venv" install "$TORCH"
+  pip_quiet "$venv" install -e ".[dev]" "$@"
+  {
+    echo "# The tested dependency set: run.sh installs exactly these (pip install -r)."
+    echo "# Made by \`bash run.sh lock${*:+ $*}\` on $(date -u +%F), $("$venv/bin/python" -V), $(uname -m)."
+    echo "# pyproject.toml keeps open ranges for library users; \`bash run.sh newest\` tests those."
+    "$venv/bin/python" -m pip freeze --exclude-editable | sed 's/+cpu$//'
+  } >"$LOCK.tmp"
+  mv "$LOCK.tmp" "$LOCK"
+  rm -rf "$(dirname "$venv")"
+  say "wrote $LOCK ($(grep -c '==' "$LOCK") packages)"
 }
 
 case "${1:-}" in
-  reproduce) shift; setup; exec "$VENV/bin/canny-twin" reproduce "$@" ;;
-  test) shift; setup; exec "$PY" -m pytest "$@" ;;
-  *) echo "usage: bash run.sh reproduce [--full] | bash run.sh test [pytest args]" >&2; exit 2 ;;
+  reproduce) shift; setup; exec .venv/bin/canny-twin reproduce "$@" ;;
+  test) shift; setup; exec .venv/bin/python -m pytest "$@" ;;
+  newest) shift; newest; exec .venv-newest/bin/python -m pytest "$@" ;;
+  lock) shift; lock "$@" ;;
+  *) echo "usage: bash run.sh reproduce [--full] | test [pytest args] | newest [pytest args] | lock [pip specs]" >&2
+     exit 2 ;;
 esac
