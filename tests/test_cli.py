@@ -252,3 +252,13 @@ def test_output_helpers_check_only_and_the_command_creates(tmp_path):
     existing.write_bytes(b"")
     assert cli_args.output_file(".rrd")(str(existing)) == existing  # replaced, not refused
     assert math.isclose(cli_args.positive_float("1e-3"), 1e-3)
+
+
+def test_generate_collision_writes_a_small_dataset_end_to_end(tmp_path, capsys):
+    from canny_twin.collision_data import load_dataset
+
+    out = tmp_path / "new" / "collision"
+    argv = ["--out", str(out), "--examples", "9", "--splits", "test"]
+    assert cli.main([*COLLISION, *argv]) == 0
+    assert len(load_dataset(out / "collisions.h5")) == 9
+    assert "wrote" in capsys.readouterr().out
