@@ -7,6 +7,7 @@ import pickle
 import warnings
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
@@ -30,12 +31,16 @@ def run(env: CannyForceEnv, frames: int, *, seed: int, teleop_seed: int = 1) -> 
     """Roll the env out with the built-in teleoperator; per-frame arrays of obs and info."""
     teleop = TeleopPolicy(teleop_seed)
     _, info = env.reset(seed=seed)
-    rows: dict[str, list] = {"obs": [], "push_force": []}
+    rows: dict[str, list] = {"obs": [], "push_force": [], "shell_axes": []}
+    xmat, ids = env.twin.data.xmat, env.twin.ids
     for _ in range(frames):
         obs, reward, terminated, truncated, info = env.step(teleop(info["pose"]))
         assert not terminated
         rows["obs"].append(obs)
         rows["push_force"].append(env.push_force())
+        # the shell's axes in the sensor (tower) frame: it rocks on the compliant mount
+        tower = xmat[ids.tower_body].reshape(3, 3)
+        rows["shell_axes"].append(tower.T @ xmat[ids.shell_body].reshape(3, 3))
         for key in ("wrench", "impact_point", "contact", "twist", "command"):
             rows.setdefault(key, []).append(info[key])
     return {k: np.array(v) for k, v in rows.items()}
@@ -50,7 +55,7 @@ def rest_run() -> dict:
 @pytest.fixture(scope="module")
 def motion_run() -> dict:
     env = CannyForceEnv(motion=True, press=BUSY)
-    return run(env, 600, seed=4)
+    return {**run(env, 600, seed=4), "model": env.twin.model}
 
 
 def test_check_env_passes_with_only_the_unnormalized_twist_warning() -> None:
@@ -119,12 +124,64 @@ def test_impact_point_lies_on_the_shell_and_on_the_wrenchs_line_of_action(
     assert np.linalg.norm(entry - p[strong], axis=1).max() < 0.005
 
 
+# Angle (rad) by which a contact force may seem to leave its friction cone through rounding and
+# collision tolerance alone. With the elliptic cone the solver's force lies in the cone to
+# rounding (|f_t| / f_n - mu within 2e-16 for the samples on the cone surface, unchanged with
+# a solver tolerance of 1e-14), and the sphere-mesh contact normal is the tilted face's normal
+# within 1.1e-7 rad (4.0.1 and 4.1.0); the sliding samples measure 3.5e-9 rad beyond the cone.
+# 1e-5 rad is far above both and 1 % of the 1.1e-3 rad by which pushes seemed to leave the cone
+# when the check ignored the shell's 2 to 7 mrad rocking on its mount.
+CONE_ANGLE_TOL = 1e-5
+
+
+def friction_cone_half_angle(model: mujoco.MjModel, pair: str) -> float:
+    """Largest angle (rad) between the contact force of ``pair`` and its contact normal that the
+    compiled model's friction cone admits: atan(mu) with mu the larger sliding friction.
+
+    - condim 1: frictionless, the force is along the normal (0).
+    - elliptic cone (``mjCONE_ELLIPTIC``): sum_i f_i^2 / mu_i^2 <= f_n^2 over the tangential
+      (and, for condim 4 and 6, torsional and rolling) components, so |f_t| <= max(mu) f_n.
+    - pyramidal cone (MuJoCo's default): f = sum_k a_k (n +- mu_i t_i) with a_k >= 0, so
+      |f_t| <= mu f_n by the triangle inequality: the pyramid's edges touch the Coulomb cone
+      along t1 and t2 and lie inside it in between (sliding diagonally gives mu / sqrt(2)), so
+      it is inscribed, never wider than the cone, and the bound is the same.
+
+    ``opt.impratio`` scales the regularisation of the friction rows against the normal one (how
+    stiffly the contact sticks), not the cone, so it does not enter.
+    """
+    k = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PAIR, pair)
+    assert k >= 0, f"no contact pair {pair!r}"
+    if model.pair_dim[k] == 1:
+        return 0.0
+    assert model.opt.cone in (mujoco.mjtCone.mjCONE_ELLIPTIC, mujoco.mjtCone.mjCONE_PYRAMIDAL)
+    return math.atan(float(max(model.pair_friction[k, :2])))
+
+
+def angle_outside_cone(forces: np.ndarray, normals: np.ndarray, half_angle: float) -> np.ndarray:
+    """How far (rad) each force on the shell lies outside the cone of ``half_angle`` about the
+    inward direction -normal (negative: inside)."""
+    f = forces / np.linalg.norm(forces, axis=1, keepdims=True)
+    cos = np.clip(-(f * normals).sum(axis=1), -1.0, 1.0)
+    return np.arccos(cos) - half_angle
+
+
 def test_push_directions_stay_inside_the_friction_cone(motion_run: dict) -> None:
+    # The bound is the tip-shell pair's Coulomb cone as the compiled model has it: this model
+    # uses the elliptic cone, mu = 0.8, condim 3, so 38.66 deg (cos 0.7809). The normal is the
+    # shell face's normal in its current pose: the wrench is in the sensor (tower) frame, and
+    # the shell rocks on its compliant mount by up to 7 mrad relative to the tower. With
+    # MuJoCo 4.1.0 two low-force samples (5.4 and 5.9 N) slide (slip 1.5 and 5.9 cm/s), so their
+    # force lies on the cone (|f_t| = mu f_n), and against the untilted face normal they seemed
+    # 1e-3 rad (cos 0.7802) outside; with 4.0.1 the run's trajectory has no sliding sample.
+    half_angle = friction_cone_half_angle(motion_run["model"], fs.STICK_PAIR)
+    assert half_angle == pytest.approx(math.atan(fs.TIP_FRICTION))
     contact = motion_run["contact"]
     w = motion_run["wrench"][contact]
     p = motion_run["impact_point"][contact]
+    axes = motion_run["shell_axes"][contact]
     strong = np.linalg.norm(w[:, :3], axis=1) > 5.0
-    f, p = w[strong, :3], p[strong]
+    f, p, axes = w[strong, :3], p[strong], axes[strong]
+    assert len(f) > 100
     on_top = p[:, 2] > C.SHELL_TOP - C.SENSOR_HEIGHT - 0.003
     face = np.round(np.arctan2(p[:, 1], p[:, 0]) / (math.pi / 3.0)) * (math.pi / 3.0)
     normal = np.where(
@@ -132,8 +189,37 @@ def test_push_directions_stay_inside_the_friction_cone(motion_run: dict) -> None
         [0.0, 0.0, 1.0],
         np.column_stack([np.cos(face), np.sin(face), np.zeros(len(face))]),
     )
-    cos = -(f * normal).sum(axis=1) / np.linalg.norm(f, axis=1)
-    assert (cos > math.cos(math.atan(fs.TIP_FRICTION))).all()
+    normal = np.einsum("kij,kj->ki", axes, normal)  # the face as the mount has tilted it
+    outside = angle_outside_cone(f, normal, half_angle)
+    assert outside.max() <= CONE_ANGLE_TOL, (
+        f"{(outside > CONE_ANGLE_TOL).sum()} of {len(f)} pushes outside the friction cone, "
+        f"up to {outside.max():.2e} rad"
+    )
+
+
+def test_cone_check_fails_for_pushes_just_outside_the_cone() -> None:
+    half_angle = math.atan(fs.TIP_FRICTION)
+    rng = np.random.default_rng(0)
+    normal = rng.normal(size=(200, 3))
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    side = np.cross(normal, rng.normal(size=(200, 3)))
+    side /= np.linalg.norm(side, axis=1, keepdims=True)
+    for angle, inside in [(half_angle, True), (half_angle + 2.0 * CONE_ANGLE_TOL, False)]:
+        forces = 20.0 * (-math.cos(angle) * normal + math.sin(angle) * side)
+        outside = angle_outside_cone(forces, normal, half_angle)
+        assert (outside <= CONE_ANGLE_TOL).all() == inside
+        assert (outside > CONE_ANGLE_TOL).all() != inside
+    # a frictionless pair admits no tangential force; a pyramidal cone is no wider
+    model = mujoco.MjModel.from_xml_string(
+        '<mujoco><worldbody><geom name="a" size="1"/><body><freejoint/><geom name="b" '
+        'size="1"/></body></worldbody><contact><pair name="p" geom1="a" geom2="b" '
+        'condim="3" friction="0.5 0.3 0.005 0.0001 0.0001"/></contact></mujoco>'
+    )
+    assert friction_cone_half_angle(model, "p") == pytest.approx(math.atan(0.5))
+    model.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    assert friction_cone_half_angle(model, "p") == pytest.approx(math.atan(0.5))
+    model.pair_dim[0] = 1
+    assert friction_cone_half_angle(model, "p") == 0.0
 
 
 def test_motion_false_stands_still_whatever_the_action() -> None:
