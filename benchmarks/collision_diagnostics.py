@@ -69,6 +69,7 @@ from canny_twin.mapping import (  # noqa: E402
     room_grid,
     sample_free_poses,
 )
+from canny_twin.provenance import provenance  # noqa: E402
 from canny_twin.rooms import generate_room, split_seeds  # noqa: E402
 
 SECTIONS = ("heading", "impact", "fusion", "navigation", "oracle", "near_miss")
@@ -341,6 +342,7 @@ def main(argv: list[str] | None = None) -> dict:
                 f"navigation: {nav['crossings']} F/T threshold crossings, "
                 f"{nav['touching']} of them touching the room"
             )
+    res["provenance"] = provenance()
     args.out.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(res, indent=2, sort_keys=True) + "\n")

@@ -37,6 +37,7 @@ import collision_maps as B  # noqa: E402
 
 from canny_twin.collision_data import load_dataset  # noqa: E402
 from canny_twin.learners import collision_fcn as fcn  # noqa: E402
+from canny_twin.provenance import provenance  # noqa: E402
 from canny_twin.rooms import split_seeds  # noqa: E402
 
 EXAMPLES = 200_000
@@ -48,6 +49,9 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--out", type=Path, default=B.RESULTS)
     parser.add_argument("--nav-pairs", type=int, default=30, help="path pairs per test room")
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument(
+        "--ship", action="store_true", help="publish the trained models to models/ (manifests)"
+    )
     parser.add_argument(
         "--no-baselines", action="store_true", help="skip the thesis-sized LeNet rows"
     )
@@ -131,6 +135,7 @@ def main(argv: list[str] | None = None) -> dict:
         "nav_learned_half_the_collisions": res["nav_collisions_per_100.learned"]
         <= 0.5 * res["nav_collisions_per_100.occupancy"],
     }
+    res["provenance"] = provenance()
     args.out.mkdir(parents=True, exist_ok=True)
     out = args.out / (
         f"collision_full_{variant}.json" if variant else "collision_full_dilated.json"
@@ -161,7 +166,35 @@ def main(argv: list[str] | None = None) -> dict:
         f"{res['nav_collisions_per_100.learned']:.1f} ({res['nav_paths']} paths each)"
     )
     print(f"training {res['train_s']:.0f} s; targets {res['targets']}")
+    if args.ship:
+        recipe = "twin" if variant else "thesis"
+        trained = {"dilated_fcn": data_dir / "models" / f"dilated_fcn_e10_{tag}.pt"}
+        if lenet is not None:
+            trained["lenet"] = data_dir / "models" / f"lenet_e10_{tag}.pt"
+        ship(res, manifest, trained, recipe, command="python benchmarks/collision_full_dilated.py "
+             + " ".join(argv if argv is not None else sys.argv[1:]))  # fmt: skip
     return res
+
+
+def ship(res: dict, manifest: dict, trained: dict[str, Path], recipe: str, command: str) -> None:
+    """Publish the thesis-sized models of one run to ``models/`` (canny_twin.shipped), each with
+    the dataset's checksum and the run's Table 4.1 figures."""
+    from canny_twin import shipped
+
+    data = {"sha256": manifest["sha256"], "counts": manifest["counts"], "examples": EXAMPLES,
+            "near_miss": res["near_miss"], "free_heading": res["free_heading"]}  # fmt: skip
+    figures = {k: v for k, v in res.items() if k.split(".")[0] in (
+        "precision", "recall", "ap", "nav_collisions_per_100", "nav_paths", "train_s")}  # fmt: skip
+    figures["targets"] = res["targets"]
+    labels = {"dilated_fcn": "dilated FCN (Sec. 4.3.2, Eq. 4.3)",
+              "lenet": "LeNet patch classifier (Sec. 4.3.1)"}  # fmt: skip
+    for arch, path in trained.items():
+        name = B.SHIPPED[(recipe, arch)]
+        shipped.publish(name, path, kind="collision_fcn", command=command, data=data,
+                        figures=figures,
+                        description=f"{labels[arch]}, {EXAMPLES:,} examples, 10 epochs, "
+                        f"{recipe} recipe")  # fmt: skip
+        print(f"shipped {name}")
 
 
 if __name__ == "__main__":

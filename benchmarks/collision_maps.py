@@ -64,6 +64,7 @@ from canny_twin.mapping import (
     room_grid,
     sample_free_poses,
 )
+from canny_twin.provenance import provenance
 from canny_twin.rooms import generate_room, split_seeds
 
 REPO = Path(__file__).resolve().parent.parent
@@ -384,6 +385,78 @@ def dataset(
     return path, manifest, elapsed, fresh
 
 
+SHIPPED = {  # (recipe, architecture) -> name of the shipped thesis-sized model (models/)
+    ("twin", "dilated_fcn"): "collision_dilated_fcn_twin",
+    ("twin", "lenet"): "collision_lenet_twin",
+    ("thesis", "dilated_fcn"): "collision_dilated_fcn_thesis",
+    ("thesis", "lenet"): "collision_lenet_thesis",
+}
+SHIPPED_HEADLINE = ("twin", "dilated_fcn")  # the model the chapter's targets are judged on
+
+
+def evaluate_shipped(out: Path | None, nav_pairs: int = 30, log=print) -> dict:
+    """The shipped thesis-sized models on the test rooms, their maps generated afresh from the
+    rooms' seeds: precision, recall and AP per model against occupancy, navigation with the
+    headline model (:data:`SHIPPED_HEADLINE`; ``nav_pairs`` start-goal pairs tried per test
+    room, rng seed 0 as in ``collision_full_dilated.py``), and the 100 x 100 segmentation
+    time. Models that are not shipped are listed under ``missing``. Writes
+    ``collision_maps_shipped.json`` to ``out`` when given."""
+    from canny_twin import shipped
+
+    res: dict = {"models": {}, "missing": [], "nav_pairs_per_room": nav_pairs}
+    models = {}
+    for (recipe, arch), name in SHIPPED.items():
+        if name not in shipped.names():
+            res["missing"].append(name)
+            continue
+        models[(recipe, arch)] = fcn.load_checkpoint(shipped.verified_file(name))
+        res["models"][f"{recipe}.{arch}"] = name
+    t0 = time.perf_counter()
+    maps = split_maps("test")
+    log(f"{len(maps)} test rooms mapped in {time.perf_counter() - t0:.0f} s")
+    preds: dict[str, list[np.ndarray]] = {"occupancy": [occ for occ, _, _ in maps.values()]}
+    for (recipe, arch), model in models.items():
+        for occ, _, _ in maps.values():
+            if arch == "dilated_fcn":
+                preds.setdefault(f"dilated_fcn.{recipe}", []).append(fcn.segment(model, occ))
+            else:  # patch by patch is 47 s a map: the upsampled FCN row only
+                preds.setdefault(f"fcn_upsample.{recipe}", []).append(
+                    fcn.segment_upsampled(model, occ)
+                )
+        log(f"segmented the test rooms with {SHIPPED[(recipe, arch)]}")
+    gts = [gt for _, gt, _ in maps.values()]
+    for name, p in preds.items():
+        for k, v in scores_pr(p, gts).items():
+            res[f"{k}.{name}"] = v
+    if SHIPPED_HEADLINE in models:
+        headline = models[SHIPPED_HEADLINE]
+        key = f"dilated_fcn.{SHIPPED_HEADLINE[0]}"
+        rooms = [(seed, occ, grid) for seed, (occ, _, grid) in maps.items()]
+        t0 = time.perf_counter()
+        res.update(navigation_figures(rooms, preds[key], nav_pairs, np.random.default_rng(0)))
+        log(f"navigation: {res['nav_paths']} paths per map in {time.perf_counter() - t0:.0f} s")
+        occ100 = np.full((100, 100), UNKNOWN, dtype=np.float32)
+        first = next(iter(maps.values()))[0]
+        occ100[: min(100, first.shape[0]), : min(100, first.shape[1])] = first[:100, :100]
+        torch.set_num_threads(2)
+        res["segment_100_s"] = _timeit(lambda: fcn.segment(headline, occ100), repeat=7)
+        res["targets"] = {
+            "ap_dilated_ge_occupancy_plus_10": res[f"ap.{key}"] >= res["ap.occupancy"] + 0.10,
+            "recall_dilated_ge_0.8": res[f"recall.{key}"] >= 0.8,
+            "nav_learned_half_the_collisions": res["nav_collisions_per_100.learned"]
+            <= 0.5 * res["nav_collisions_per_100.occupancy"],
+            "segment_100_le_0.31_s": res["segment_100_s"] <= 0.31,
+        }
+    res["provenance"] = provenance()
+    if out is not None:
+        Path(out).mkdir(parents=True, exist_ok=True)
+        path = Path(out) / "collision_maps_shipped.json"
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps(res, indent=2, sort_keys=True) + "\n")
+        tmp.replace(path)
+    return res
+
+
 def _timeit(fn, repeat: int = 5) -> float:
     """Median wall time of ``repeat`` calls after one warm-up call."""
     fn()
@@ -651,6 +724,7 @@ def main(argv: list[str] | None = None) -> dict:
     )
     res["replay"] = str(args.replay)
     res["targets"] = _targets(res)
+    res["provenance"] = provenance()
     res["wall_s"] = time.perf_counter() - wall0
     out = args.out / f"{stem}.json"
     tmp = out.with_suffix(".json.tmp")

@@ -50,8 +50,11 @@ from canny_twin.learners.force_metrics import (
 from canny_twin.learners.kalman import fit_noise, identify_mount, record_step_responses
 from canny_twin.learners.lowpass import grid_search_lowpass
 from canny_twin.learners.tdnn import TDNNConfig, save_checkpoint, train_tdnn
+from canny_twin.provenance import provenance
 
 METHODS = ("unfiltered", "lowpass", "kalman", "nn")
+GENERATION_TARGET_S = 60.0  # the whole default suite, on the 2-core machine (issue 3)
+TRAINING_TARGET_S = 300.0  # TDNN training on the default set, on the CPU (issue 3)
 FLOORS = {  # floor key -> test set
     "vinyl": "vinyl_motion_test",
     "stone": "stone_motion_test",
@@ -103,6 +106,8 @@ class Args:
     """Where the rerun replay of a vinyl-motion episode with all filters goes (None: none)."""
     replay_seconds: float = 30.0
     """Length of the replayed episode, s."""
+    ship: bool = False
+    """Publish the trained TDNN, Kalman and lowpass to ``models/`` (with manifests)."""
 
     def resolved(self) -> Args:
         """Defaults that depend on ``quick`` filled in."""
@@ -123,6 +128,7 @@ class Args:
             fig=self.fig,
             replay=self.replay,
             replay_seconds=self.replay_seconds,
+            ship=self.ship,
         )
 
 
@@ -267,14 +273,7 @@ def run(args: Args) -> dict:
         print(f"fig 3.8: n={n}: e_F {sweep['imu'][-1]:.2f} (IMU) {sweep['no_imu'][-1]:.2f} N")
     res["fig3_8"] = sweep
 
-    res["targets"] = {
-        "nn_le_0.25_kalman": res["e_F.nn.vinyl"] <= 0.25 * res["e_F.kalman.vinyl"],
-        "nn_le_0.12_unfiltered": res["e_F.nn.vinyl"] <= 0.12 * res["e_F.unfiltered.vinyl"],
-        "nn_stone_le_1.5_vinyl": res["e_F.nn.stone"] <= 1.5 * res["e_F.nn.vinyl"],
-        "nn_carpet_le_1.5_vinyl": res["e_F.nn.carpet"] <= 1.5 * res["e_F.nn.vinyl"],
-        "nn_invalid_motion_le_5pct": res["invalid_impact_pct.nn.motion"] <= 5.0,
-        "tdnn_update_le_30us": res["tdnn_update_us"] <= 30.0,
-    }
+    res["targets"] = targets(res)
     if args.replay is not None:  # a fresh episode (seed not in the suite); resets the filters
         from canny_twin.force_replay import write_force_replay
 
@@ -287,12 +286,120 @@ def run(args: Args) -> dict:
         res["replay_mean_force_error"] = summary.mean_force_error
         print(f"replay: {summary.path} ({summary.frames} frames, {summary.contact_frames} "
               f"with contact)")  # fmt: skip
-    out = args.results_dir / "force_filters.json"
-    out.write_text(json.dumps(_jsonable(res), indent=2, sort_keys=True) + "\n")
+    res["provenance"] = provenance()
+    res["data_dir"] = str(data_dir)
+    _write_json(args.results_dir / "force_filters.json", res)
+    if args.ship:
+        ship(res, args.results_dir / "force_filters_tdnn.pt", args)
     if args.fig:
         _plots(args.results_dir, res, sets, preds_by_floor, filters)
     _print_table(res)
     return res
+
+
+def targets(res: dict) -> dict[str, bool]:
+    """Issue 3's targets, met or not, from a results dictionary of :func:`run` or
+    :func:`evaluate_shipped` (the training-time target only where the run trained)."""
+    met = {
+        "nn_le_0.25_kalman": res["e_F.nn.vinyl"] <= 0.25 * res["e_F.kalman.vinyl"],
+        "nn_le_0.12_unfiltered": res["e_F.nn.vinyl"] <= 0.12 * res["e_F.unfiltered.vinyl"],
+        "nn_stone_le_1.5_vinyl": res["e_F.nn.stone"] <= 1.5 * res["e_F.nn.vinyl"],
+        "nn_carpet_le_1.5_vinyl": res["e_F.nn.carpet"] <= 1.5 * res["e_F.nn.vinyl"],
+        "nn_invalid_motion_le_5pct": res["invalid_impact_pct.nn.motion"] <= 5.0,
+        "tdnn_update_le_30us": res["tdnn_update_us"] <= 30.0,
+        "suite_generation_le_60_s": res["generation_s"] <= GENERATION_TARGET_S,
+    }
+    if "tdnn_train_s" in res:
+        met["tdnn_training_le_5_min"] = res["tdnn_train_s"] <= TRAINING_TARGET_S
+    return {k: bool(v) for k, v in met.items()}
+
+
+# --- Shipped models (models/force_*.pt|json, canny_twin.shipped) ---------------------------------
+
+SHIPPED = {"nn": "force_tdnn", "kalman": "force_kalman", "lowpass": "force_lowpass"}
+"""Filter -> name of its shipped model, trained by the full run (``--ship`` publishes them)."""
+SHIP_COMMAND = "python benchmarks/force_filters.py --memories 0 5 10 20 --sweep-epochs 8 --ship"
+
+
+def shipped_filters() -> dict:
+    """The full run's TDNN, Kalman filter and lowpass, from ``models/`` after their checksums
+    are verified (ShippedModelError otherwise); the TDNN loads with ``weights_only=True``."""
+    from canny_twin import shipped
+    from canny_twin.learners.kalman import KalmanForceFilter, MountModel
+    from canny_twin.learners.lowpass import FIRLowpass
+    from canny_twin.learners.tdnn import load_checkpoint
+
+    k = shipped.load_json_model(SHIPPED["kalman"])
+    mount = {key: tuple(v) if isinstance(v, list) else v for key, v in k["model"].items()}
+    lp = shipped.load_json_model(SHIPPED["lowpass"])
+    return {
+        "lowpass": FIRLowpass.from_cutoffs(lp["order"], np.array(lp["cutoffs_hz"])),
+        "kalman": KalmanForceFilter(MountModel(**mount), k["sigma_m"], k["sigma_w"]),
+        "nn": load_checkpoint(shipped.verified_file(SHIPPED["nn"])),
+    }
+
+
+def evaluate_shipped(args: Args, log=print) -> dict:
+    """The shipped filters on a freshly generated suite with the full run's seed and size
+    (``args.scale``, default 1.0): Table 3.3's e_F, the invalid impact points, the update time
+    and the generation time; writes ``force_filters_shipped.json`` to ``args.results_dir``."""
+    args = Args(**{**vars(args), "quick": False}).resolved()
+    res: dict = {"seed": args.seed, "scale": args.scale, "models": dict(SHIPPED)}
+    data_dir, res["generation_s"], _ = generate(args)
+    log(f"suite (scale {args.scale:g}, seed {args.seed}) in {res['generation_s']:.1f} s")
+    filters = {"unfiltered": Unfiltered(), **shipped_filters()}
+    for floor, set_name in FLOORS.items():
+        data = read_force_set(data_dir / f"{set_name}.h5")
+        ev = evaluate(_predict(filters, data), data)
+        for m in METHODS:
+            res[f"e_F.{m}.{floor}"] = ev[f"e_F.{m}"]
+            if floor in ("vinyl", "vinyl_rest"):
+                key = "rest" if floor == "vinyl_rest" else "motion"
+                res[f"invalid_impact_pct.{m}.{key}"] = ev[f"invalid.{m}"]
+        log(f"{set_name}: e_F nn {ev['e_F.nn']:.2f} N, kalman {ev['e_F.kalman']:.2f} N")
+    res["tdnn_update_us"] = _time_update(filters["nn"], data)
+    res["targets"] = targets(res)
+    res["provenance"] = provenance()
+    args.results_dir.mkdir(parents=True, exist_ok=True)
+    _write_json(args.results_dir / "force_filters_shipped.json", res)
+    return res
+
+
+def ship(res: dict, checkpoint: Path, args: Args) -> None:
+    """Publish the run's TDNN, Kalman and lowpass to ``models/`` with their figures."""
+    import tempfile
+
+    from canny_twin import shipped
+
+    manifest = json.loads((Path(res["data_dir"]) / "vinyl_motion_train.json").read_text())
+    data = {"path": f"{res['data_dir']}/vinyl_motion_train.h5", "sha256": manifest.get("sha256"),
+            "seed": args.seed, "scale": args.scale, "frames": res["frames"]}  # fmt: skip
+    figures = {k: v for k, v in res.items() if k.startswith(("e_F.", "invalid_impact_pct."))}
+    figures["targets"] = res["targets"]
+    common = {"command": SHIP_COMMAND, "data": data, "figures": figures}
+    shipped.publish(SHIPPED["nn"], checkpoint, kind="tdnn", **common,
+                    description="TDNN force filter, n = 10 with the IMU (Sec. 3.4.2), "
+                    f"{res['tdnn_train_s']:.0f} s training")  # fmt: skip
+    with tempfile.TemporaryDirectory() as tmp:
+        params = {
+            SHIPPED["kalman"]: {k: res["kalman"][k] for k in ("model", "sigma_m", "sigma_w")},
+            SHIPPED["lowpass"]: {k: res["lowpass"][k] for k in ("order", "cutoffs_hz")},
+        }
+        descriptions = {
+            SHIPPED["kalman"]: "Kalman filter: identified mount, fitted noise (Sec. 3.4.1)",
+            SHIPPED["lowpass"]: "FIR lowpass from the grid search (Sec. 3.5.2)",
+        }
+        for name, values in params.items():
+            path = Path(tmp) / f"{name}.json"
+            path.write_text(json.dumps(values, indent=2, sort_keys=True) + "\n")
+            kind = name.removeprefix("force_")
+            shipped.publish(name, path, kind=kind, description=descriptions[name], **common)
+
+
+def _write_json(path: Path, res: dict) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(_jsonable(res), indent=2, sort_keys=True) + "\n")
+    tmp.replace(path)
 
 
 def _design_mount() -> dict:

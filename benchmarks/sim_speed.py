@@ -35,6 +35,7 @@ import numpy as np
 from canny_twin import constants as C
 from canny_twin.floors import FLOORS
 from canny_twin.model import Box
+from canny_twin.provenance import provenance
 from canny_twin.twin import CannyTwin
 
 RESULTS = Path(__file__).resolve().parent.parent / "results"
@@ -227,6 +228,7 @@ def main(argv: list[str] | None = None) -> dict:
             "mujoco": mujoco.__version__,
         },
     }
+    results["provenance"] = provenance()
     (args.out / "sim_speed.json").write_text(json.dumps(results, indent=2) + "\n")
     plot(results, args.out / "sim_speed.png")
 

@@ -29,6 +29,7 @@ import numpy as np
 from canny_twin import passing_demos as pdm
 from canny_twin.learners import grid_mdp
 from canny_twin.learners import maxent_irl as mi
+from canny_twin.provenance import provenance
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -590,6 +591,7 @@ def main(argv: list[str] | None = None) -> int:
             data=args.data, quick=args.quick, seed=args.seed, out=args.out
         )
         payload[name]["quick"] = args.quick
+        payload[name]["provenance"] = provenance()
         if name == "ppo":  # keys ppo.<metric> and irl_policy.<metric>, as the issue names them
             section = payload["ppo"]
             payload["irl_policy"] = section.pop("irl_policy")

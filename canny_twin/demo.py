@@ -148,3 +148,54 @@ def run_demo(
         disturbance_rms_n=float(np.sqrt(np.mean(np.square(disturbance)))) if disturbance else 0.0,
         replay=written,
     )
+
+
+KNOWN_PUSHES = (  # (face angle deg, height m, direction in the base frame), 30 N each
+    (0.0, 1.0, (-1.0, 0.0, 0.0)),  # straight push on the front face
+    (60.0, 0.8, (-0.7, -0.5, -0.3)),  # oblique, downward push on a side face
+    (180.0, 0.6, (1.0, 0.3, 0.2)),  # from behind, low, slightly upward
+)
+KNOWN_PUSH_FORCE = 30.0  # N
+
+
+def face_point(face_angle_deg: float, height: float, tangent_offset: float = 0.05) -> np.ndarray:
+    """A point on the side face at ``face_angle_deg``, ``tangent_offset`` m off its centre line,
+    ``height`` m above the base (base frame)."""
+    a = math.radians(face_angle_deg)
+    r = C.SHELL_INRADIUS
+    return np.array([r * math.cos(a) - tangent_offset * math.sin(a),
+                     r * math.sin(a) + tangent_offset * math.cos(a), height])  # fmt: skip
+
+
+@dataclass(frozen=True)
+class HeldPush:
+    """A constant push held on the standing robot until its ringing decayed, in the sensor frame
+    at the end: the averaged tared reading and what is true."""
+
+    wrench: np.ndarray
+    """(6,) mean reading over the last 0.2 s, N and N m."""
+    true_force: np.ndarray
+    true_point: np.ndarray
+
+
+def hold_known_push(
+    twin: CannyTwin, point: np.ndarray, force: np.ndarray, seconds: float = 2.0
+) -> HeldPush:
+    """Press ``force`` (N, base frame) at ``point`` (m, base frame) on the standing ``twin`` for
+    ``seconds`` and average the last 10 samples, when the ringing has decayed (quasi-static).
+
+    The applied force keeps its world direction and its offset from the shell's CoM while the
+    robot yields a little (it creeps and turns against its velocity servos), so the truth is
+    where the shell is at the end, in the sensor frame at the end."""
+    origin, rot = twin.sensor_frame()
+    point_world = origin + rot @ (np.asarray(point, float) - [0.0, 0.0, C.SENSOR_HEIGHT])
+    force_world = rot @ np.asarray(force, float)
+    com_before = twin.data.xipos[twin.ids.shell_body].copy()
+    twin.apply_force(point_world, force_world)
+    samples = []
+    for _ in range(round(seconds * C.CONTROL_HZ)):
+        twin.step(np.zeros(3))
+        samples.append(twin.read().ft)
+    origin, rot = twin.sensor_frame()
+    shifted = point_world + twin.data.xipos[twin.ids.shell_body] - com_before
+    return HeldPush(np.mean(samples[-10:], axis=0), rot.T @ force_world, rot.T @ (shifted - origin))

@@ -1,25 +1,39 @@
-"""The main job, ``canny-twin reproduce``: every stage of the thesis' chapters on a quick default.
+"""The main job, ``canny-twin reproduce``: every thesis finding the full runs reproduce, judged.
 
-The stages run the model on each floor preset (weight at rest), a demo episode with its rerun
-replay, the simulation-speed benchmark, the chapter-3 force filters, chapter 4's collision maps,
-and chapter 5 (IRL on the study's real demonstrations, then simulated participants in the twin).
-It writes the benchmarks' JSON and PNGs to ``<out>/results/`` (``results/`` in the repository
-holds the full runs) and ``<out>/report.md``, which puts the thesis' figures beside ours.
+Quick (the default) evaluates the models the full runs trained and the project ships
+(``models/``, checksums verified) on freshly generated test data with the full runs' seeds, and
+runs each chapter's training pipeline at quick budgets to show that it works; ``--full``
+retrains everything at the thesis' sizes. Every finding with a target becomes one row
+*finding | ours | thesis | target | met?* of ``<out>/report.md``, which ends its table with
+"N of M targets met"; the quick training's figures are listed apart and labelled quick (they
+are not the thesis' sizes and count towards no target). ``<out>/reproduce.json`` holds the
+same: ``wall_s``, ``stages.<name>.wall_s``, ``load_avg``, ``targets.<key>.{ours, target, met,
+...}``, ``targets_met``, ``targets_total``, ``versions``, ``mode``. Benchmark JSON and PNGs of
+the run go to ``<out>/results/`` (``results/`` in the repository holds the full runs).
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime as _dt
 import importlib.util
 import json
+import math
+import os
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import ModuleType
 
-REPO = Path(__file__).resolve().parent.parent
+from canny_twin.provenance import REPO, provenance, version_drift
+
 BENCHMARKS = REPO / "benchmarks"
+
+SHIPPED = "shipped model, fresh test data"
+QUICK = "quick run"
+MACHINE = "this machine"
 
 
 def _benchmark(name: str) -> ModuleType:
@@ -38,6 +52,555 @@ def _benchmark(name: str) -> ModuleType:
     return module
 
 
+# --- What a stage returns -----------------------------------------------------------------------
+
+
+@dataclass
+class Finding:
+    """One figure with its target: a row of the report's findings (or quick) table."""
+
+    key: str
+    """Name in ``reproduce.json`` (``<stage>.<target>``)."""
+    finding: str
+    ours: str
+    thesis: str
+    target: str
+    met: bool | None
+    """None: could not be evaluated (said in ``ours``); counts as not met."""
+    basis: str
+    """What the figure rests on: shipped model on fresh data, quick run, this machine, ..."""
+    value: float | None = None
+
+    def __post_init__(self) -> None:  # numpy comparisons give np.bool_, which `is True` misses
+        self.met = None if self.met is None else bool(self.met)
+        self.value = None if self.value is None else float(self.value)
+
+
+@dataclass
+class StageResult:
+    findings: list[Finding] = field(default_factory=list)
+    quick: list[Finding] = field(default_factory=list)
+    """Figures of the quick training pipeline: shown, labelled, not counted."""
+    rows: list[tuple[str, str, str]] = field(default_factory=list)
+    """Further figures (figure, ours, thesis) for the stage's detail table."""
+    files: list[Path] = field(default_factory=list)
+
+
+def num(value: float | None, digits: int = 3) -> str:
+    """A number rounded to ``digits`` significant figures (thousands separated)."""
+    if value is None or not math.isfinite(value):
+        return "n/a"
+    if abs(value) >= 10 ** (digits - 1):
+        return f"{value:,.0f}"
+    return f"{value:.{digits}g}" if abs(value) >= 1e-3 else f"{value:.2g}"
+
+
+def pct(value: float) -> str:
+    return f"{100 * value:.1f} %"
+
+
+class Progress:
+    """Progress lines with the time since the main job started."""
+
+    def __init__(self) -> None:
+        self.t0 = time.perf_counter()
+
+    def __call__(self, msg: str) -> None:
+        print(f"[{time.perf_counter() - self.t0:6.0f} s] {msg}", flush=True)
+
+
+# --- Stages --------------------------------------------------------------------------------------
+
+
+def stage_model(args: argparse.Namespace, log: Progress) -> StageResult:
+    """Physics facts of the built model (issue 2): the shell's weight at rest on every floor
+    (m g within 1 %); known 30 N pushes held on the standing robot recovered from the tared
+    reading, force within 2 % and impact point within 2 cm via the exact hexagon."""
+    import numpy as np
+
+    from canny_twin import constants as C
+    from canny_twin.demo import KNOWN_PUSH_FORCE, KNOWN_PUSHES, face_point, hold_known_push
+    from canny_twin.floors import FLOORS
+    from canny_twin.geometry import impact_point_hexagon
+    from canny_twin.sensors import SensorNoise
+    from canny_twin.twin import CannyTwin
+
+    weight = C.SHELL_MASS * C.GRAVITY
+    readings = {}
+    for name in FLOORS:
+        readings[name] = -CannyTwin(floor=name, noise=SensorNoise.none()).ft_raw()[2]
+    worst = max(readings, key=lambda n: abs(readings[n] - weight))
+    err = abs(readings[worst] - weight) / weight
+    force_err, point_err = [], []
+    for angle, height, direction in KNOWN_PUSHES:
+        force = KNOWN_PUSH_FORCE * np.asarray(direction) / np.linalg.norm(direction)
+        twin = CannyTwin(floor="vinyl", noise=SensorNoise.none(), seed=0)
+        held = hold_known_push(twin, face_point(angle, height), force)
+        force_err.append(np.linalg.norm(held.wrench[:3] - held.true_force) / KNOWN_PUSH_FORCE)
+        point = impact_point_hexagon(held.wrench[:3], held.wrench[3:]).point
+        point_err.append(float(np.linalg.norm(point - held.true_point)))
+    f, p = max(force_err), max(point_err)
+    basis = "the built model (as tests/test_physics.py)"
+    out = StageResult()
+    out.findings += [
+        Finding("model.weight_at_rest_within_1pct",
+                "F/T reads the shell's weight at rest (worst floor)",
+                f"{readings[worst]:.2f} N on {worst} ({100 * err:.2f} % off)",
+                f"m g = {weight:.2f} N", "within 1 %", err <= 0.01, basis, err),
+        Finding("model.known_push_force_within_2pct",
+                f"{KNOWN_PUSH_FORCE:.0f} N pushes held on 3 faces: force recovered (worst)",
+                f"{100 * f:.2f} % off", "", "within 2 %", f <= 0.02, basis, f),
+        Finding("model.known_push_point_within_2cm",
+                "their impact points via the exact hexagon (worst)",
+                f"{100 * p:.2f} cm off", "", "within 2 cm", p <= 0.02, basis, p),
+    ]  # fmt: skip
+    out.rows = [
+        (f"weight at rest on {n}, N", f"{f:.2f}", f"{weight:.2f}") for n, f in readings.items()
+    ]
+    return out
+
+
+def stage_demo(args: argparse.Namespace, log: Progress) -> StageResult:
+    """Demo episodes on every floor (the vinyl one as a replay): the driving disturbance and a
+    push at rest and in motion, as the unfiltered reading sees them while they happen."""
+    from canny_twin.demo import run_demo
+    from canny_twin.floors import FLOORS
+
+    out = StageResult()
+    for name in FLOORS:
+        replay = args.out / f"demo_{name}.rrd" if name == "vinyl" else None
+        summary = run_demo(floor=name, replay_path=replay)
+        if summary.warnings:
+            raise RuntimeError(f"MuJoCo warnings in the {name} demo: {summary.warnings}")
+        out.rows += [
+            (f"driving disturbance RMS on {name}, N", num(summary.disturbance_rms_n),
+             "unfiltered e_F (Table 3.3): vinyl 21.2, stone 30.0, carpet 20.0"),
+            (f"push at rest on {name}, unfiltered: force error N / point error cm",
+             f"{summary.push_force_error_n[0]:.2f} / {100 * summary.push_point_error_m[0]:.1f}",
+             "mean over the push, ringing included"),
+        ]  # fmt: skip
+        if replay is not None:
+            out.files.append(replay)
+    return out
+
+
+def stage_sim_speed(args: argparse.Namespace, log: Progress) -> StageResult:
+    """The simulation-speed benchmark (issue 2's two speed targets)."""
+    bench = _benchmark("sim_speed")
+    res = bench.main(["--out", str(_results(args))] + ([] if args.full else ["--quick"]))
+    basis = f"{MACHINE}{'' if args.full else ', quick timing'}"
+    out = StageResult(files=[_results(args) / "sim_speed.png"])
+    steps, frac = res["mj_steps_per_s_contact"], res["control_loop_fraction_of_raw"]
+    out.findings += [
+        Finding(
+            "sim_speed.steps_per_s_contact",
+            "physics steps/s while pushing a wall, both cores",
+            num(steps),
+            "",
+            ">= 100,000",
+            steps >= 1e5,
+            basis,
+            steps,
+        ),
+        Finding(
+            "sim_speed.control_loop_fraction",
+            "50 Hz control step / raw mj_step",
+            f"{frac:.3f}",
+            "",
+            ">= 0.90",
+            frac >= 0.90,
+            basis,
+            frac,
+        ),
+    ]
+    out.rows = [
+        ("physics steps/s, free driving", num(res["mj_steps_per_s_free"]), ""),
+        ("Gymnasium Ant-v5 / raw mj_step", f"{res['ant_v5_fraction_of_raw']:.3f}", "about 0.80"),
+    ]
+    return out
+
+
+FORCE_THESIS = {  # target key -> (finding, thesis, target); issue 3
+    "nn_le_0.25_kalman": ("NN e_F on vinyl-motion / Kalman's", "2.06 / 8.02 = 0.26", "<= 0.25"),
+    "nn_le_0.12_unfiltered": (
+        "NN e_F on vinyl-motion / unfiltered",
+        "2.06 / 21.24 = 0.10",
+        "<= 0.12",
+    ),
+    "nn_stone_le_1.5_vinyl": (
+        "NN e_F on unseen stone / its vinyl e_F",
+        "2.74 / 2.06 = 1.33",
+        "<= 1.5",
+    ),
+    "nn_carpet_le_1.5_vinyl": (
+        "NN e_F on unseen carpet / its vinyl e_F",
+        "2.66 / 2.06 = 1.29",
+        "<= 1.5",
+    ),
+    "nn_invalid_motion_le_5pct": ("NN invalid impact points in motion", "3.02 %", "<= 5 %"),
+    "tdnn_update_le_30us": ("TDNN streaming update", "", "<= 30 us"),
+    "suite_generation_le_60_s": ("whole Table 3.1 suite generated (2 workers)", "", "<= 60 s"),
+    "tdnn_training_le_5_min": ("TDNN training on the default set", "", "<= 5 min"),
+}
+
+
+def _force_ours(key: str, res: dict) -> tuple[str, float]:
+    """The figure behind a force target, formatted, and its value."""
+    v = res["e_F.nn.vinyl"]
+    ratio = {
+        "nn_le_0.25_kalman": ("kalman", "vinyl"),
+        "nn_le_0.12_unfiltered": ("unfiltered", "vinyl"),
+        "nn_stone_le_1.5_vinyl": ("nn", "stone"),
+        "nn_carpet_le_1.5_vinyl": ("nn", "carpet"),
+    }
+    if key in ratio:
+        m, floor = ratio[key]
+        if m == "nn":
+            other = res[f"e_F.nn.{floor}"]
+            return f"{other:.2f} / {v:.2f} = {other / v:.2f}", other / v
+        other = res[f"e_F.{m}.{floor}"]
+        return f"{v:.2f} / {other:.2f} = {v / other:.2f}", v / other
+    value = {
+        "nn_invalid_motion_le_5pct": res["invalid_impact_pct.nn.motion"],
+        "tdnn_update_le_30us": res["tdnn_update_us"],
+        "suite_generation_le_60_s": res["generation_s"],
+        "tdnn_training_le_5_min": res.get("tdnn_train_s", float("nan")),
+    }[key]
+    unit = {"nn_invalid_motion_le_5pct": " %", "tdnn_update_le_30us": " us"}.get(key, " s")
+    return f"{num(value)}{unit}", value
+
+
+def _force_findings(res: dict, basis: str, prefix: str) -> list[Finding]:
+    out = []
+    for key, met in res["targets"].items():
+        finding, thesis, target = FORCE_THESIS[key]
+        ours, value = _force_ours(key, res)
+        out.append(Finding(f"{prefix}.{key}", finding, ours, thesis, target, met, basis, value))
+    return out
+
+
+def stage_force(args: argparse.Namespace, log: Progress) -> StageResult:
+    """Chapter 3: the shipped filters on a fresh full-size suite; the quick pipeline."""
+    from canny_twin import shipped
+
+    bench = _benchmark("force_filters")
+    out = StageResult()
+    data_dir = args.out / "force_data"
+    if not args.full:
+        log("force: the shipped TDNN, Kalman and lowpass on a fresh full-size Table 3.1 suite")
+        res = bench.evaluate_shipped(
+            bench.Args(data_dir=data_dir, results_dir=_results(args), replay=None),
+            log=lambda s: log(f"force: {s}"),
+        )
+        train_s = shipped.manifest(bench.SHIPPED["nn"])["figures"].get("tdnn_train_s")
+        findings = _force_findings(res, SHIPPED, "force")
+        if train_s is not None:  # a training time only the full run that trained it has
+            res = {**res, "tdnn_train_s": train_s}
+            ours, value = _force_ours("tdnn_training_le_5_min", res)
+            findings.append(
+                Finding(
+                    "force.tdnn_training_le_5_min",
+                    *FORCE_THESIS["tdnn_training_le_5_min"][:1],
+                    ours,
+                    "",
+                    FORCE_THESIS["tdnn_training_le_5_min"][2],
+                    train_s <= 300,
+                    "the shipped model's training run (manifest)",
+                    value,
+                )
+            )
+        out.findings = findings
+    log(
+        f"force: {'full' if args.full else 'quick'} training pipeline (suite, lowpass grid, "
+        "Kalman identification, TDNN, Fig. 3.8 sweep)"
+    )
+    options = bench.Args(
+        quick=not args.full,
+        data_dir=data_dir,
+        results_dir=_results(args),
+        replay=args.out / "force_episode.rrd",
+    )
+    res = bench.run(options)
+    trained = _force_findings(res, QUICK if not args.full else "full run", "force")
+    if args.full:
+        out.findings = trained
+    else:
+        out.quick = trained
+    out.rows = [
+        (str(a), num(b) if isinstance(b, float) else str(b), num(c) if c else "")
+        for a, b, c in bench._figures(res)
+        if "replay" not in str(a)
+    ]
+    out.files = sorted(_results(args).glob("force_filters_*.png")) + [options.replay]
+    return out
+
+
+def stage_collision(args: argparse.Namespace, log: Progress) -> StageResult:
+    """Chapter 4: the shipped thesis-sized FCNs on freshly mapped test rooms; the quick run."""
+    bench = _benchmark("collision_maps")
+    out = StageResult()
+    if not args.full:
+        log("collision: the shipped thesis-sized models on the 9 test rooms, mapped afresh")
+        res = bench.evaluate_shipped(_results(args), log=lambda s: log(f"collision: {s}"))
+        out.findings = _collision_findings(res, bench)
+    log(
+        f"collision: {'full' if args.full else 'quick'} pipeline (dataset, dilated FCN and "
+        "LeNet, Fig. 4.6, retraining, navigation)"
+    )
+    argv = ([] if args.full else ["--quick"]) + [
+        "--out",
+        str(_results(args)),
+        "--replay",
+        str(args.out / "collision_room.rrd"),
+    ]
+    res = bench.main(argv)
+    basis = QUICK if not args.full else "full run"
+    quick = [
+        Finding(
+            "collision.quick_ap_dilated_ge_occupancy_plus_10",
+            "dilated FCN AP vs occupancy AP + 10 (test rooms)",
+            f"{pct(res['ap.dilated_fcn'])} vs {pct(res['ap.occupancy'] + 0.1)}",
+            "55.66 vs 49.31 + 10",
+            "AP >= occupancy + 10",
+            res["targets"]["ap_dilated_ge_occupancy_plus_10"],
+            basis,
+            res["ap.dilated_fcn"],
+        ),
+        Finding(
+            "collision.quick_recall_ge_0.8",
+            "dilated FCN recall",
+            pct(res["recall.dilated_fcn"]),
+            "82.3 %",
+            ">= 80 %",
+            res["targets"]["recall_dilated_ge_0.8"],
+            basis,
+            res["recall.dilated_fcn"],
+        ),
+    ]
+    recall = res["retrain_recall"]
+    generation = res.get("generation_s_default", res["generation_s_default_estimate"])
+    measured = "generation_s_default" in res
+    counted = [
+        Finding(
+            "collision.retraining_raises_recall",
+            "retraining in an unseen room raises recall (40 new examples)",
+            f"{recall['0']:.2f} -> {recall['40']:.2f}",
+            "Fig. 4.8",
+            "rises",
+            res["targets"]["retraining_raises_recall"],
+            basis,
+        ),
+        Finding(
+            "collision.default_generation_le_600_s",
+            "default 200k dataset generated",
+            f"{num(generation)} s"
+            + ("" if measured else f" (extrapolated from the quick {res['examples']:,} examples)"),
+            "almost 33 h of exploration",
+            "<= 600 s",
+            res["targets"]["default_generation_le_600_s"],
+            MACHINE if measured else "extrapolated",
+            generation,
+        ),
+    ]
+    if args.full:
+        out.findings = quick + counted
+    else:
+        out.quick, out.findings = quick, out.findings + counted
+    for m in bench.METHODS:
+        t = bench.THESIS[m]
+        ours = " / ".join(f"{100 * res[f'{k}.{m}']:.1f}" for k in ("precision", "recall", "ap"))
+        out.rows.append(
+            (
+                f"Table 4.1 {m}, precision / recall / AP % ({basis})",
+                ours,
+                f"{t[0]} / {t[1]} / {t[2]}",
+            )
+        )
+    out.files = sorted(_results(args).glob("collision_maps_*.png"))
+    out.files.append(args.out / "collision_room.rrd")
+    return out
+
+
+def _collision_findings(res: dict, bench: ModuleType) -> list[Finding]:
+    """Chapter 4's targets from :func:`collision_maps.evaluate_shipped`."""
+    name = bench.SHIPPED[bench.SHIPPED_HEADLINE]
+    if "targets" not in res:
+        missing = f"not evaluated: {name} is not shipped in models/"
+        return [
+            Finding(f"collision.{k}", f, missing, "", t, None, SHIPPED)
+            for k, f, t in (
+                (
+                    "ap_dilated_ge_occupancy_plus_10",
+                    "dilated FCN AP vs occupancy AP + 10",
+                    "AP >= occupancy + 10",
+                ),
+                ("recall_dilated_ge_0.8", "dilated FCN recall", ">= 80 %"),
+                ("nav_learned_half_the_collisions", "collisions per 100 planned paths", "-50 %"),
+                ("segment_100_le_0.31_s", "segment a 100x100 map, 8 rotations", "<= 0.31 s"),
+            )
+        ]
+    key = f"dilated_fcn.{bench.SHIPPED_HEADLINE[0]}"
+    ap, occ, recall = res[f"ap.{key}"], res["ap.occupancy"], res[f"recall.{key}"]
+    nav_l, nav_o = res["nav_collisions_per_100.learned"], res["nav_collisions_per_100.occupancy"]
+    met = res["targets"]
+    basis = f"{SHIPPED} ({name})"
+    return [
+        Finding(
+            "collision.ap_dilated_ge_occupancy_plus_10",
+            "dilated FCN AP vs occupancy AP + 10 (9 test rooms)",
+            f"{pct(ap)} vs {pct(occ + 0.1)}",
+            "55.66 vs 49.31 + 10",
+            "AP >= occupancy + 10",
+            met["ap_dilated_ge_occupancy_plus_10"],
+            basis,
+            ap,
+        ),
+        Finding(
+            "collision.recall_dilated_ge_0.8",
+            "dilated FCN recall",
+            pct(recall),
+            "82.3 %",
+            ">= 80 %",
+            met["recall_dilated_ge_0.8"],
+            basis,
+            recall,
+        ),
+        Finding(
+            "collision.nav_learned_half_the_collisions",
+            "collisions per 100 planned paths, learned vs inflated occupancy map",
+            f"{nav_l:.1f} vs {nav_o:.1f} ({res['nav_paths']} paths)",
+            "fewer (Fig. 4.1)",
+            "learned <= 50 % of occupancy",
+            met["nav_learned_half_the_collisions"],
+            basis,
+            nav_l,
+        ),
+        Finding(
+            "collision.segment_100_le_0.31_s",
+            "segment a 100x100 map with 8 rotations, CPU",
+            f"{res['segment_100_s']:.3f} s",
+            "0.31 s on a GPU",
+            "<= 0.31 s",
+            met["segment_100_le_0.31_s"],
+            MACHINE,
+            res["segment_100_s"],
+        ),
+    ]
+
+
+def stage_irl_real(args: argparse.Namespace, log: Progress) -> StageResult:
+    """Chapter 5: MaxEnt IRL on the study's real passing demonstrations (issue 5)."""
+    from canny_twin.passing_demos import default_path
+
+    out = StageResult()
+    if not Path(default_path()).exists():  # the study's data is test data beside the clone
+        out.findings.append(
+            Finding(
+                "irl_real.params_within_1pct",
+                "IRL on the real demonstrations",
+                f"not evaluated: {default_path()} not found (set CANNY_PASSING_DEMOS)",
+                "",
+                "within 1 %",
+                None,
+                "study data",
+            )
+        )
+        return out
+    code = _benchmark("social_navigation").main(
+        ["--sections", "real", "--out", str(_results(args))] + ([] if args.full else ["--quick"])
+    )
+    if code:
+        raise RuntimeError(f"social_navigation benchmark failed with exit code {code}")
+    real = json.loads((_results(args) / "social_navigation.json").read_text())["real"]
+    params, published = real["params"], real["params_published"]
+    worst = max(abs(params[k] - published[k]) / abs(published[k]) for k in ("c", "A", "w", "k"))
+    ours = ", ".join(f"{params[k]:.4f}" for k in ("c", "A", "w", "k"))
+    theirs = ", ".join(f"{published[k]:.4f}" for k in ("c", "A", "w", "k"))
+    out.findings += [
+        Finding(
+            "irl_real.params_within_1pct",
+            "(c, A, w, k) learned from the 26 passing_2 demos",
+            f"{ours} (worst {100 * worst:.3f} % off)",
+            theirs + " (published)",
+            "within 1 %",
+            worst <= 0.01,
+            "the study's real demonstrations",
+            worst,
+        ),
+        Finding(
+            "irl_real.wall_le_2_s",
+            "one IRL run on the 26 demonstrations",
+            f"{real['wall_s']:.2f} s, {real['iterations']} iterations",
+            "under 2 min",
+            "<= 2 s",
+            real["wall_s"] <= 2.0,
+            MACHINE,
+            real["wall_s"],
+        ),
+    ]
+    demos, learned = real["paths"]["demos"], real["paths"]["learned"]
+    for key, thesis in (
+        ("min_dist_m", "0.74 +- 0.10"),
+        ("length_m", "6.76 +- 0.16"),
+        ("area_m2", "2.39 +- 0.45"),
+    ):
+        out.rows.append(
+            (
+                f"demo paths {key}",
+                f"{num(demos[key]['mean'])} +- {num(demos[key]['std'], 2)}",
+                thesis,
+            )
+        )
+        out.rows.append(
+            (
+                f"learned paths {key}",
+                f"{num(learned[key]['mean'])} +- {num(learned[key]['std'], 2)}",
+                "paths sampled from the learned reward",
+            )
+        )
+    out.files = sorted(_results(args).glob("social_navigation_real*.png"))
+    return out
+
+
+def stage_push(args: argparse.Namespace, log: Progress) -> StageResult:
+    """Chapter 5 in the twin: simulated participants push, IRL learns their preference."""
+    bench = _benchmark("social_navigation")
+    twin = bench.run_twin(data=None, quick=not args.full, seed=0, out=_results(args))
+    people = len(twin.get("per_participant", [])) or None
+    basis = f"{'quick run' if not args.full else 'full run'}" + (
+        f", {people} simulated participants" if people else ""
+    )
+    err, pushes = twin["min_dist_error_m"], twin["pushes"]
+    out = StageResult()
+    out.findings += [
+        Finding(
+            "push.min_dist_error_le_0.1_m",
+            "learned policy's minimum passing distance vs each "
+            "person's true preference, mean error",
+            f"{err:.3f} m",
+            "",
+            "<= 0.1 m",
+            err <= 0.1,
+            basis,
+            err,
+        ),
+        Finding(
+            "push.fewer_pushes_in_cycle_2",
+            "pushes per run, cycle 1 -> cycle 2",
+            f"{pushes['cycle1']:.2f} -> {pushes['cycle2']:.2f}",
+            "fewer (Sec. 5.5.4)",
+            "cycle 2 < cycle 1",
+            pushes["cycle2"] < pushes["cycle1"],
+            basis,
+        ),
+    ]
+    learned = twin["paths"]["learned"]["min_dist_m"]["mean"]
+    out.rows = [("learned paths' min distance, m", num(learned), "0.74 +- 0.10 (real demos)")]
+    out.files = sorted(_results(args).glob("social_navigation_twin*.png"))
+    out.files += sorted(_results(args).glob("social_navigation_push*.rrd"))
+    return out
+
+
 def _results(args: argparse.Namespace) -> Path:
     """Where a run of the main job writes its benchmark files: inside its own output folder, so
     a quick reproduction never overwrites the committed ``results/`` of the full runs."""
@@ -46,145 +609,7 @@ def _results(args: argparse.Namespace) -> Path:
     return path
 
 
-def _quick(args: argparse.Namespace) -> list[str]:
-    return [] if args.full else ["--quick"]
-
-
-# --- Stages of the main job: each returns rows (figure, ours, thesis/target) for the report ---
-
-
-def stage_model(args: argparse.Namespace) -> list[tuple[str, str, str]]:
-    """Build the model on every floor and read the shell's weight at rest."""
-    from canny_twin import constants as C
-    from canny_twin.floors import FLOORS
-    from canny_twin.sensors import SensorNoise
-    from canny_twin.twin import CannyTwin
-
-    rows = []
-    weight = C.SHELL_MASS * C.GRAVITY
-    for name in FLOORS:
-        twin = CannyTwin(floor=name, noise=SensorNoise.none())
-        fz = -twin.ft_raw()[2]
-        rows.append((f"shell weight at rest on {name}, N", f"{fz:.2f}", f"m g = {weight:.2f}"))
-    return rows
-
-
-def stage_demo(args: argparse.Namespace) -> list[tuple[str, str, str]]:
-    """Demo episodes on every floor; the vinyl one is written as a rerun replay."""
-    from canny_twin.demo import run_demo
-    from canny_twin.floors import FLOORS
-
-    rows = []
-    for name in FLOORS:
-        replay = args.out / f"demo_{name}.rrd" if name == "vinyl" else None
-        summary = run_demo(floor=name, replay_path=replay)
-        if summary.warnings:
-            raise RuntimeError(f"MuJoCo warnings in the {name} demo: {summary.warnings}")
-        rows.append(
-            (f"driving disturbance RMS on {name}, N", f"{summary.disturbance_rms_n:.1f}",
-             "unfiltered error (Table 3.3): vinyl 21.2, stone 30.0, carpet 20.0")
-        )  # fmt: skip
-        rows.append(
-            (f"push at rest on {name}: force error N / point error m",
-             f"{summary.push_force_error_n[0]:.2f} / {summary.push_point_error_m[0]:.3f}",
-             "rest, unfiltered (Sec. 3.5)")
-        )  # fmt: skip
-        if replay is not None:
-            rows.append(("replay", str(summary.replay), "rerun .rrd"))
-    return rows
-
-
-def stage_sim_speed(args: argparse.Namespace) -> list[tuple[str, str, str]]:
-    """The simulation-speed benchmark (results/sim_speed.json)."""
-    res = _benchmark("sim_speed").main(["--out", str(_results(args))] + _quick(args))
-    return [
-        ("physics steps/s, free driving", f"{res['mj_steps_per_s_free']:.0f}", ""),
-        ("physics steps/s, pushing a wall", f"{res['mj_steps_per_s_contact']:.0f}", ">= 1.0e5"),
-        ("control step / raw mj_step", f"{res['control_loop_fraction_of_raw']:.3f}", ">= 0.90"),
-        ("Gymnasium Ant-v5 / raw mj_step", f"{res['ant_v5_fraction_of_raw']:.3f}", "about 0.80"),
-    ]
-
-
-def stage_irl_real(args: argparse.Namespace) -> list[tuple[str, str, str]]:
-    """Chapter 5: MaxEnt IRL on the study's real passing demonstrations."""
-    from canny_twin.passing_demos import default_path
-
-    if not Path(default_path()).exists():  # the study's data is test data beside the clone
-        return [("IRL on the real demonstrations", "skipped",
-                 f"{default_path()} not found (set CANNY_PASSING_DEMOS)")]  # fmt: skip
-    module = _benchmark("social_navigation")
-    argv = ["--sections", "real", "--out", str(_results(args))] + _quick(args)
-    code = module.main(argv)
-    if code:
-        raise RuntimeError(f"social_navigation benchmark failed with exit code {code}")
-    real = json.loads((_results(args) / "social_navigation.json").read_text())["real"]
-    if "skipped" in real:
-        return [("IRL on real demonstrations", "skipped", real["skipped"])]
-    params = real["params"]
-    published = real["params_published"]
-    rows = [
-        (f"IRL parameter {k}", f"{params[k]:.4f}", f"{published[k]:.4f} (published)")
-        for k in ("c", "A", "w", "k")
-    ]
-    rows.append(("IRL iterations / wall s", f"{real['iterations']} / {real['wall_s']:.2f}",
-                 "about 190 / <= 2 s target"))  # fmt: skip
-    demos = real["paths"]["demos"]
-    learned = real["paths"]["learned"]
-    for key, thesis in (("min_dist_m", "0.74 +- 0.10"), ("length_m", "6.76 +- 0.16"),
-                        ("area_m2", "2.39 +- 0.45")):  # fmt: skip
-        rows.append((f"demo paths {key}", f"{demos[key]['mean']:.2f} +- {demos[key]['std']:.2f}",
-                     thesis))  # fmt: skip
-        ours = f"{learned[key]['mean']:.2f} +- {learned[key]['std']:.2f}"
-        rows.append((f"learned paths {key}", ours, "cell paths sampled from the learned reward"))
-    return rows
-
-
-def _rows(rows: list[tuple]) -> list[tuple[str, str, str]]:
-    """Report rows with numbers formatted (benchmarks return floats)."""
-
-    def fmt(value: object) -> str:
-        if value is None:
-            return ""
-        if isinstance(value, float):
-            return f"{value:.3g}" if abs(value) < 1e4 else f"{value:.0f}"
-        return str(value)
-
-    return [(str(a), fmt(b), fmt(c)) for a, b, c in rows]
-
-
-def stage_force(args: argparse.Namespace) -> list[tuple[str, str, str]]:
-    """Chapter 3: force datasets, the lowpass, Kalman and TDNN filters, Tables 3.2/3.3."""
-    bench = _benchmark("force_filters")
-    options = bench.Args(
-        quick=not args.full,
-        data_dir=args.out / "force_data",
-        results_dir=_results(args),
-        replay=args.out / "force_episode.rrd",
-    )
-    return _rows(bench.stage(options))
-
-
-def stage_collision(args: argparse.Namespace) -> list[tuple[str, str, str]]:
-    """Chapter 4: rooms, collision events, the dilated FCN and its baselines, navigation."""
-    return _rows(_benchmark("collision_maps").stage(args))
-
-
-def stage_push(args: argparse.Namespace) -> list[tuple[str, str, str]]:
-    """Chapter 5 in the twin: simulated participants push, IRL learns their preference."""
-    bench = _benchmark("social_navigation")
-    twin = bench.run_twin(data=None, quick=not args.full, seed=0, out=_results(args))
-    pushes = twin["pushes"]
-    learned = twin["paths"]["learned"]["min_dist_m"]["mean"]
-    return [
-        ("twin: learned min passing distance error, m", f"{twin['min_dist_error_m']:.3f}",
-         "<= 0.1 (target)"),
-        ("twin: pushes per run, cycle 1 / cycle 2",
-         f"{pushes['cycle1']:.2f} / {pushes['cycle2']:.2f}", "cycle 2 < cycle 1 (Sec. 5.5.4)"),
-        ("twin: learned paths' min distance, m", f"{learned:.2f}", "0.74 +- 0.10 (real demos)"),
-    ]  # fmt: skip
-
-
-STAGES: dict[str, Callable[[argparse.Namespace], list[tuple[str, str, str]]]] = {
+STAGES: dict[str, Callable[[argparse.Namespace, Progress], StageResult]] = {
     "model": stage_model,
     "demo": stage_demo,
     "sim_speed": stage_sim_speed,
@@ -195,40 +620,155 @@ STAGES: dict[str, Callable[[argparse.Namespace], list[tuple[str, str, str]]]] = 
 }
 
 
-def write_report(path: Path, sections: dict[str, list[tuple[str, str, str]]], wall: dict) -> None:
-    """The report: one table per stage, ours beside the thesis' figure or the target."""
-    lines = ["# canny-twin reproduction report", ""]
-    for name, rows in sections.items():
-        lines += [f"## {name} ({wall[name]:.1f} s)", "", "| figure | ours | thesis / target |",
-                  "| --- | --- | --- |"]  # fmt: skip
-        lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+# --- The report ----------------------------------------------------------------------------------
+
+
+def _header(summary: dict) -> list[str]:
+    prov, load = summary["provenance"], summary["load_avg"]
+    versions = ", ".join(f"{k} {v}" for k, v in prov["versions"].items())
+    mode = (
+        "quick: shipped models evaluated on fresh test data, each chapter's training at "
+        "quick budgets"
+        if summary["mode"] == "quick"
+        else "full: every model retrained at the thesis' sizes"
+    )
+    lines = [
+        "# canny-twin reproduction report",
+        "",
+        f"- mode: {mode}",
+        f"- commit: {prov['commit']}",
+        f"- date: {summary['date']}",
+        f"- machine: {prov['cpu']['model']}, {prov['cpu']['cores']} cores; load average "
+        f"{load['start'][0]:.2f} at the start, {load['end'][0]:.2f} at the end (1 min)",
+        f"- versions: {versions}",
+        f"- wall time: {summary['wall_s']:.0f} s",
+    ]
+    drift = summary["version_drift"]
+    if drift:
+        lines.append(
+            "- **versions differ from requirements.lock** (the committed results' set): "
+            + ", ".join(f"{k} {a} (lock {b})" for k, (a, b) in drift.items())
+        )
+    return lines + [""]
+
+
+def _table(findings: list[Finding]) -> list[str]:
+    mark = {True: "met", False: "**missed**", None: "**not evaluated**"}
+    lines = [
+        "| finding | ours | thesis | target | met? | basis |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    lines += [
+        f"| {f.finding} | {f.ours} | {f.thesis} | {f.target} | {mark[f.met]} | {f.basis} |"
+        for f in findings
+    ]
+    return lines
+
+
+def write_report(path: Path, summary: dict, results: dict[str, StageResult]) -> None:
+    """The report a person reads: header, the findings with a verdict each, the quick training,
+    the files written, stage timings and each stage's further figures."""
+    findings = [f for r in results.values() for f in r.findings]
+    quick = [f for r in results.values() for f in r.quick]
+    met = sum(f.met is True for f in findings)
+    lines = _header(summary)
+    lines += ["## Thesis findings", ""] + _table(findings)
+    lines += ["", f"**{met} of {len(findings)} targets met.**", ""]
+    if quick:
+        lines += (
+            [
+                "## Quick training (the pipeline at quick budgets; not the thesis' sizes, "
+                "counted towards no target)",
+                "",
+            ]
+            + _table(quick)
+            + [""]
+        )
+    files = [f for r in results.values() for f in r.files if Path(f).exists()]
+    if files:
+        lines += ["## Plots and replays", ""]
+        for f in files:
+            rel = os.path.relpath(f, path.parent)
+            if str(f).endswith(".rrd"):
+                lines.append(f"- [{rel}]({rel}): open with `rerun {f}`")
+            else:
+                lines.append(f"- [{rel}]({rel})")
         lines.append("")
-    tmp = path.with_suffix(".md.tmp")
+    lines += ["## Stage timings", "", "| stage | wall s |", "| --- | --- |"]
+    lines += [f"| {n} | {s['wall_s']:.0f} |" for n, s in summary["stages"].items()] + [""]
+    for name, r in results.items():
+        if r.rows:
+            lines += [
+                f"## {name}: further figures",
+                "",
+                "| figure | ours | thesis / reference |",
+                "| --- | --- | --- |",
+            ]
+            lines += [f"| {a} | {b} | {c} |" for a, b, c in r.rows] + [""]
+    tmp = path.with_name(path.name + ".tmp")
     tmp.write_text("\n".join(lines))
     tmp.replace(path)
 
 
+def summarize(args, results: dict[str, StageResult], wall: dict, load0, wall_s: float) -> dict:
+    """``reproduce.json``: the run's figures, targets and versions."""
+    findings = [f for r in results.values() for f in r.findings]
+    prov = provenance()
+    return {
+        "mode": "full" if args.full else "quick",
+        "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "wall_s": wall_s,
+        "stages": {n: {"wall_s": s} for n, s in wall.items()},
+        "load_avg": {"start": list(load0), "end": list(os.getloadavg())},
+        "targets": {f.key: asdict(f) for f in findings},
+        "targets_met": sum(f.met is True for f in findings),
+        "targets_total": len(findings),
+        "quick_figures": {f.key: asdict(f) for r in results.values() for f in r.quick},
+        "versions": prov["versions"],
+        "version_drift": version_drift(prov["versions"]),
+        "provenance": prov,
+    }
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``canny-twin reproduce``."""
+    from canny_twin.cli_args import output_folder
+
     parser.add_argument(
-        "--full", action="store_true", help="full budgets instead of the quick ones"
+        "--full", action="store_true", help="retrain every model at the thesis' sizes (hours)"
     )
-    parser.add_argument("--out", type=Path, default=REPO / "runs" / "reproduce",
-                        help="folder for the report and replays")  # fmt: skip
+    parser.add_argument(
+        "--out",
+        type=output_folder,
+        default=str(REPO / "runs" / "reproduce"),
+        help="folder for the report, replays and results (created if missing)",
+    )
     parser.add_argument("--stages", nargs="+", choices=list(STAGES), default=list(STAGES))
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
+    args.out = Path(args.out)
     args.out.mkdir(parents=True, exist_ok=True)
-    sections, wall = {}, {}
+    log = Progress()
+    load0 = os.getloadavg()
+    results, wall = {}, {}
     for name in args.stages:
-        print(f"== {name}", flush=True)
+        log(f"== {name}")
         start = time.perf_counter()
-        sections[name] = STAGES[name](args)
+        results[name] = STAGES[name](args, log)
         wall[name] = time.perf_counter() - start
-        for row in sections[name]:
-            print(f"   {row[0]:52s} {row[1]:>24s}   {row[2]}")
+        for f in results[name].findings:
+            log(
+                f"   {f.finding}: {f.ours} (target {f.target}): "
+                f"{ {True: 'met', False: 'MISSED', None: 'NOT EVALUATED'}[f.met] }"
+            )
+        log(f"== {name} done in {wall[name]:.0f} s")
+    summary = summarize(args, results, wall, load0, time.perf_counter() - log.t0)
+    (_results(args) / "reproduce.json").write_text(
+        json.dumps(summary, indent=2, default=str) + "\n"
+    )
     report = args.out / "report.md"
-    write_report(report, sections, wall)
-    print(f"report: {report}  ({sum(wall.values()):.0f} s)")
+    write_report(report, summary, results)
+    met, total = summary["targets_met"], summary["targets_total"]
+    log(f"{met} of {total} targets met; report: {report}")
     return 0

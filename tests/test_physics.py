@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from canny_twin import constants as C
+from canny_twin.demo import KNOWN_PUSH_FORCE, KNOWN_PUSHES, face_point, hold_known_push
 from canny_twin.floors import FLOORS, Floor
 from canny_twin.geometry import (
     hexagon_cylinder_discrepancy,
@@ -98,40 +99,14 @@ def test_imu_reads_gravity_at_rest():
     assert np.abs(twin.read().imu_gyro).max() < 1e-3
 
 
-@pytest.mark.parametrize(
-    "face_angle_deg, height, direction",
-    [
-        (0.0, 1.0, (-1.0, 0.0, 0.0)),  # straight push on the front face
-        (60.0, 0.8, (-0.7, -0.5, -0.3)),  # oblique, downward push on a side face
-        (180.0, 0.6, (1.0, 0.3, 0.2)),  # from behind, low, slightly upward
-    ],
-)
+@pytest.mark.parametrize("face_angle_deg, height, direction", KNOWN_PUSHES)
 def test_known_push_is_recovered_with_its_impact_point(face_angle_deg, height, direction):
     twin = _twin()
-    angle = math.radians(face_angle_deg)
-    tangent_offset = 0.05
-    point_base = np.array(
-        [
-            C.SHELL_INRADIUS * math.cos(angle) - tangent_offset * math.sin(angle),
-            C.SHELL_INRADIUS * math.sin(angle) + tangent_offset * math.cos(angle),
-            height,
-        ]
-    )
-    force = 30.0 * np.asarray(direction) / np.linalg.norm(direction)
-    origin, rot = twin.sensor_frame()
-    point_world = origin + rot @ (point_base - [0.0, 0.0, C.SENSOR_HEIGHT])
-    force_world = rot @ force
-    com_before = twin.data.xipos[twin.ids.shell_body].copy()
-    twin.apply_force(point_world, force_world)
-    wrench = _hold(twin, 2.0)[-10:].mean(axis=0)  # quasi-static after the ringing decayed
-    # The applied force keeps its world direction and its offset from the shell's CoM while the
-    # robot yields a little (it creeps and turns against its velocity servos): compare with the
-    # wrench where the shell is now, in the sensor frame now.
-    origin, rot = twin.sensor_frame()
-    shifted = point_world + twin.data.xipos[twin.ids.shell_body] - com_before
-    true_point = rot.T @ (shifted - origin)
-    true_force = rot.T @ force_world
-    np.testing.assert_allclose(wrench[:3], true_force, atol=0.02 * 30.0)
+    point_base = face_point(face_angle_deg, height)
+    force = KNOWN_PUSH_FORCE * np.asarray(direction) / np.linalg.norm(direction)
+    held = hold_known_push(twin, point_base, force)
+    wrench, true_point = held.wrench, held.true_point
+    np.testing.assert_allclose(wrench[:3], held.true_force, atol=0.02 * KNOWN_PUSH_FORCE)
     hexagon = impact_point_hexagon(wrench[:3], wrench[3:])
     assert hexagon.valid and hexagon.face == "side"
     assert np.linalg.norm(hexagon.point - true_point) < 0.02

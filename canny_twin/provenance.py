@@ -1,0 +1,104 @@
+"""Where a result came from: library versions, the CPU, the commit, and the locked set.
+
+Every results JSON, model manifest and reproduction report records :func:`provenance`, so a
+figure can be traced to the versions and the machine that produced it; hosts differ (one had
+AMX and bf16, the next did not) and so do dependency releases. :func:`version_drift` compares
+the running versions with ``requirements.lock``, the set the tests and committed results use.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import platform
+import subprocess
+from importlib import metadata
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+LOCK_FILE = REPO / "requirements.lock"
+
+# The libraries whose releases change figures (physics, learning, geometry, numerics) or files.
+PACKAGES = (
+    "mujoco", "torch", "numpy", "scipy", "gymnasium", "stable-baselines3", "dm-control",
+    "trimesh", "h5py", "rerun-sdk", "matplotlib",
+)  # fmt: skip
+
+
+def versions() -> dict[str, str]:
+    """Installed versions of :data:`PACKAGES` and Python (``"missing"`` when not installed)."""
+    out = {"python": platform.python_version()}
+    for name in PACKAGES:
+        try:
+            out[name] = metadata.version(name).split("+")[0]  # torch's "+cpu" is a build label
+        except metadata.PackageNotFoundError:
+            out[name] = "missing"
+    return out
+
+
+def cpu() -> dict[str, object]:
+    """The processor: model name and flags that change speed or numerics, and the core count."""
+    model, flags = platform.processor() or platform.machine(), set()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name":
+                model = value.strip()
+            elif key.strip() == "flags":
+                flags = set(value.split())
+    except OSError:
+        pass
+    wanted = ("avx2", "avx512f", "avx512_bf16", "amx_bf16", "amx_tile", "fma")
+    return {"model": model, "cores": os.cpu_count(), "flags": sorted(f for f in wanted if f in flags)}
+
+
+def git_commit() -> str:
+    """The checkout's commit, with ``+dirty`` when the work tree differs from it; ``unknown``
+    outside a git checkout."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True,
+                              text=True, check=True, timeout=10).stdout.strip()  # fmt: skip
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=REPO, capture_output=True, text=True, timeout=10).stdout  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return head + ("+dirty" if dirty.strip() else "")
+
+
+def provenance() -> dict[str, object]:
+    """What a result records about how it was made."""
+    return {"versions": versions(), "cpu": cpu(), "commit": git_commit()}
+
+
+def locked_versions(path: Path = LOCK_FILE) -> dict[str, str]:
+    """``name -> version`` pinned in the lock file (empty when there is none)."""
+    if not path.is_file():
+        return {}
+    pins = {}
+    for line in path.read_text().splitlines():
+        line = line.split("#", 1)[0].strip()
+        if "==" in line:
+            name, version = line.split("==", 1)
+            pins[name.strip().lower().replace("_", "-")] = version.strip()
+    return pins
+
+
+def version_drift(running: dict[str, str] | None = None) -> dict[str, tuple[str, str]]:
+    """``package -> (running, locked)`` for every package of :data:`PACKAGES` whose running
+    version differs from ``requirements.lock``."""
+    running = versions() if running is None else running
+    locked = locked_versions()
+    return {
+        name: (running[name], locked[name])
+        for name in PACKAGES
+        if name in locked and running.get(name) != locked[name]
+    }
+
+
+def sha256(path: str | Path) -> str:
+    """Hex SHA-256 of a file, read in 1 MiB blocks."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()

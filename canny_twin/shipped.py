@@ -1,0 +1,124 @@
+"""The trained models the full runs produce, shipped in ``models/`` with a manifest each.
+
+``models/<name>.<ext>`` is the model file (a weights-only torch checkpoint, or JSON parameters of
+a classical filter) and ``models/<name>.json`` its manifest::
+
+    {"name": ..., "file": "<name>.pt", "sha256": ..., "bytes": ...,
+     "kind": "tdnn" | "collision_fcn" | "kalman" | "lowpass",
+     "description": what it is, "command": the command that trained it, "commit": ...,
+     "data": {"path": ..., "sha256": ..., ...} the dataset it was trained on,
+     "versions": {...}, "cpu": {...}, "figures": {...} what it gave in that run,
+     "created": ISO date}
+
+:func:`verified_file` checks the file against its manifest before anything reads it, so a
+truncated, edited or swapped model is refused with a message that names it; the torch loaders
+then read it with ``weights_only=True``. :func:`publish` writes a model and its manifest
+atomically (file first, manifest last: a manifest never names a file that is not complete).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import shutil
+from pathlib import Path
+from typing import Any
+
+from canny_twin.provenance import REPO, provenance, sha256
+
+MODELS_DIR = REPO / "models"
+
+
+class ShippedModelError(ValueError):
+    """A shipped model is missing, or its file does not match its manifest."""
+
+
+def manifest_path(name: str, root: Path = MODELS_DIR) -> Path:
+    return Path(root) / f"{name}.json"
+
+
+def manifest(name: str, root: Path = MODELS_DIR) -> dict[str, Any]:
+    """The manifest of model ``name``; ShippedModelError when it is missing or unreadable."""
+    path = manifest_path(name, root)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ShippedModelError(
+            f"no shipped model {name!r}: {path} is missing (available: {names(root) or 'none'})"
+        ) from None
+    except (OSError, json.JSONDecodeError) as err:
+        raise ShippedModelError(f"manifest {path} is unreadable: {err}") from err
+    for key in ("file", "sha256", "kind", "command"):
+        if key not in data:
+            raise ShippedModelError(f"manifest {path} lacks {key!r}")
+    return data
+
+
+def names(root: Path = MODELS_DIR) -> list[str]:
+    """Names of the shipped models (one per manifest)."""
+    return sorted(p.stem for p in Path(root).glob("*.json"))
+
+
+def verified_file(name: str, root: Path = MODELS_DIR) -> Path:
+    """The model file of ``name`` after checking its size and SHA-256 against the manifest."""
+    info = manifest(name, root)
+    path = Path(root) / info["file"]
+    if not path.is_file():
+        raise ShippedModelError(f"shipped model {name!r}: {path} is missing")
+    if "bytes" in info and path.stat().st_size != info["bytes"]:
+        raise ShippedModelError(
+            f"shipped model {name!r}: {path} has {path.stat().st_size} bytes, its manifest "
+            f"says {info['bytes']} (truncated or replaced; retrain with: {info['command']})"
+        )
+    digest = sha256(path)
+    if digest != info["sha256"]:
+        raise ShippedModelError(
+            f"shipped model {name!r}: {path} has sha256 {digest[:12]}..., its manifest says "
+            f"{info['sha256'][:12]}... (edited or corrupt; retrain with: {info['command']})"
+        )
+    return path
+
+
+def load_json_model(name: str, root: Path = MODELS_DIR) -> dict[str, Any]:
+    """Parameters of a JSON model (a classical filter), verified first."""
+    return json.loads(verified_file(name, root).read_text())
+
+
+def publish(
+    name: str,
+    source: Path,
+    *,
+    kind: str,
+    description: str,
+    command: str,
+    data: dict[str, Any],
+    figures: dict[str, Any],
+    root: Path = MODELS_DIR,
+) -> Path:
+    """Copy ``source`` to ``<root>/<name><suffix>`` and write its manifest; returns the manifest
+    path. The copy goes through a temporary name, and the manifest is written last."""
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    target = root / f"{name}{Path(source).suffix}"
+    tmp = target.with_name(target.name + ".tmp")
+    shutil.copyfile(source, tmp)
+    os.replace(tmp, target)
+    info = {
+        "name": name,
+        "file": target.name,
+        "sha256": sha256(target),
+        "bytes": target.stat().st_size,
+        "kind": kind,
+        "description": description,
+        "command": command,
+        "data": data,
+        "figures": figures,
+        "created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        **provenance(),
+    }
+    path = manifest_path(name, root)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
+    os.replace(tmp, path)
+    return path
