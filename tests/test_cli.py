@@ -33,12 +33,6 @@ def test_replay_into_a_missing_folder_creates_it(tmp_path):
     assert out.is_file()
 
 
-def test_reproduce_model_stage_writes_a_report(tmp_path):
-    assert cli.main(["reproduce", "--stages", "model", "--out", str(tmp_path)]) == 0
-    report = (tmp_path / "report.md").read_text()
-    assert "shell weight at rest on stone" in report
-
-
 @pytest.mark.parametrize(
     "name", ["sim_speed", "social_navigation", "force_filters", "collision_maps"]
 )

@@ -1,0 +1,76 @@
+"""The main job's report: every finding judged, quick figures apart, files linked."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from canny_twin import cli, reproduce
+from canny_twin.reproduce import Finding, StageResult, num, summarize, write_report
+
+
+def _results(tmp_path):
+    replay = tmp_path / "demo.rrd"
+    replay.write_bytes(b"x")
+    plot = tmp_path / "results" / "fig.png"
+    plot.parent.mkdir()
+    plot.write_bytes(b"x")
+    good = Finding("a.good", "good finding", "1.00", "1.0", "<= 2", np.float64(1.0) <= 2, "b")
+    bad = Finding("a.bad", "bad finding", "3.00", "1.0", "<= 2", np.float64(3.0) <= 2, "b")
+    missing = Finding("a.none", "missing model", "not evaluated", "", "<= 2", None, "b")
+    quick = Finding("a.quick", "quick finding", "9.00", "", "<= 2", False, "quick run")
+    return {
+        "a": StageResult(
+            findings=[good, bad, missing],
+            quick=[quick],
+            files=[replay, plot],
+            rows=[("extra", "1.23", "")],
+        ),  # fmt: skip
+    }
+
+
+def test_report_counts_only_findings_and_marks_each(tmp_path):
+    results = _results(tmp_path)
+    args = argparse.Namespace(full=False, out=tmp_path)
+    summary = summarize(args, results, {"a": 1.5}, (0.5, 0.5, 0.5), 2.0)
+    assert (summary["targets_met"], summary["targets_total"]) == (1, 3)
+    assert summary["targets"]["a.bad"]["met"] is False  # np.bool_ becomes a JSON bool
+    assert summary["mode"] == "quick" and "mujoco" in summary["versions"]
+    json.dumps(summary, default=str)
+    write_report(tmp_path / "report.md", summary, results)
+    text = (tmp_path / "report.md").read_text()
+    assert "**1 of 3 targets met.**" in text
+    assert "| bad finding | 3.00 | 1.0 | <= 2 | **missed** | b |" in text
+    assert "**not evaluated**" in text
+    quick_part = text[text.index("## Quick training") :]
+    assert (
+        "quick finding" in quick_part and "quick finding" not in text[: len(text) - len(quick_part)]
+    )
+    assert "[demo.rrd](demo.rrd): open with `rerun " in text
+    assert "[results/fig.png](results/fig.png)" in text
+    assert "commit:" in text and "load average" in text
+
+
+def test_numbers_are_rounded_to_what_they_mean():
+    assert num(0.123456789) == "0.123"
+    assert num(130840.123) == "130,840"
+    assert num(float("nan")) == "n/a"
+    assert num(12.3456) == "12.3"
+
+
+def test_model_stage_writes_report_and_json(tmp_path):
+    assert cli.main(["reproduce", "--stages", "model", "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "results" / "reproduce.json").read_text())
+    assert data["targets_total"] == 3 and data["targets_met"] == 3, data["targets"]
+    for key in ("wall_s", "stages", "load_avg", "versions", "mode"):
+        assert key in data
+    assert data["stages"]["model"]["wall_s"] > 0
+    assert "3 of 3 targets met" in (tmp_path / "report.md").read_text()
+
+
+def test_every_stage_is_reachable_from_the_command_line():
+    parser = cli.build_parser()
+    args = parser.parse_args(["reproduce", "--stages", *reproduce.STAGES])
+    assert args.stages == list(reproduce.STAGES)
