@@ -80,7 +80,15 @@
       <site name="wheel_0_contact" pos="0.0875 0.151554 0"/>
       <site name="wheel_1_contact" pos="-0.175 0 0"/>
       <site name="wheel_2_contact" pos="0.0875 -0.151554 0"/>
+      <!-- Two tracking cameras (trackcom: a fixed world offset from the robot's centre of mass,
+           so the view turns with neither the robot nor its shell). "follow" looks on from 3.4 m
+           at 30 deg elevation: the view for open floors. "overhead" looks down from 2.7 m at 77 deg
+           elevation, steep enough that the walls of the rooms (2 m) and of the hallway (1.5 m)
+           do not hide the robot even where it touches one: the default of the scenes with walls
+           (tests/test_gym_conventions.py). Cameras change no physics. -->
       <camera name="follow" pos="-2.2 -2.2 1.8" xyaxes="0.707 -0.707 0 0.35 0.35 0.87"
+        mode="trackcom"/>
+      <camera name="overhead" pos="-0.424 -0.424 3.0" xyaxes="0.707 -0.707 0 0.688 0.688 0.229"
         mode="trackcom"/>
       <body name="wheel_0" pos="0.0875 0.151554 0.06" zaxis="0.5 0.866025 0">
         <joint name="wheel_0_spin" class="wheel"/>

@@ -13,8 +13,6 @@ vector environments can ship it to worker processes (MjModel and MjData pickle b
 
 from __future__ import annotations
 
-import os
-import sys
 import time
 from collections.abc import Sequence
 from typing import Any, ClassVar, SupportsFloat, TypeVar
@@ -26,6 +24,7 @@ from gymnasium import logger, spaces
 
 from canny_twin import constants as C
 from canny_twin.floors import Floor
+from canny_twin.gl import display_available
 from canny_twin.kinematics import twist_floats
 from canny_twin.model import Box
 from canny_twin.sensors import SensorNoise
@@ -40,9 +39,48 @@ _NOISE_SEED_BOUND = np.iinfo(np.int64).max
 
 def _display_available() -> bool:
     """Whether an on-screen window can be opened (Linux needs an X or Wayland display)."""
-    if sys.platform.startswith("linux"):
-        return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-    return True
+    return display_available()
+
+
+def _nan_mask(x: object) -> np.ndarray | bool:
+    x = np.asarray(x)
+    return np.isnan(x) if x.dtype.kind in "fc" else False
+
+
+def _plain(x: Any) -> Any:
+    if isinstance(x, MissingAsNaN):
+        return x.view(np.ndarray)
+    if isinstance(x, (tuple, list)):
+        return type(x)(_plain(v) for v in x)
+    return x
+
+
+class MissingAsNaN(np.ndarray):
+    """A float array of ``info`` in which NaN marks a missing value (say, no contact point).
+
+    It is a plain ``ndarray`` in every respect (values, dtype, arithmetic, ``np.isnan``, storing
+    it into a dataset array, pickling) but one: comparisons treat two missing values as equal.
+    ``==`` is True where both are NaN, and ``np.isclose``, ``np.allclose`` and ``np.array_equal``
+    use ``equal_nan=True``. So two steps that are the same compare equal, as Gymnasium's
+    ``check_env`` requires of reproducible infos (it compares them with ``np.allclose`` and
+    ``==``, under which IEEE NaN is never equal to itself). The results of any numpy operation on
+    it are plain arrays. Make one with ``np.asarray(values, float).view(MissingAsNaN)``.
+    """
+
+    def __array_ufunc__(self, ufunc: np.ufunc, method: str, *inputs: Any, **kwargs: Any) -> Any:
+        plain = _plain(inputs)
+        if "out" in kwargs:
+            kwargs["out"] = _plain(kwargs["out"])
+        result = getattr(ufunc, method)(*plain, **kwargs)
+        if method == "__call__" and ufunc in (np.equal, np.not_equal) and len(plain) == 2:
+            both = _nan_mask(plain[0]) & _nan_mask(plain[1])
+            result = (result | both) if ufunc is np.equal else (result & ~both)
+        return result
+
+    def __array_function__(self, func: Any, types: Any, args: Any, kwargs: Any) -> Any:
+        if func in (np.isclose, np.allclose, np.array_equal):
+            kwargs = {**kwargs, "equal_nan": True}
+        return func(*_plain(args), **{k: _plain(v) for k, v in kwargs.items()})
 
 
 class CannyEnv(gym.Env[ObsType, np.ndarray]):
@@ -81,7 +119,8 @@ class CannyEnv(gym.Env[ObsType, np.ndarray]):
 
     ## Rendering
     ``rgb_array`` returns an (height, width, 3) uint8 image, ``depth_array`` an (height, width)
-    float32 depth in metres, both offscreen (set ``MUJOCO_GL=egl`` or ``osmesa`` headless).
+    float32 depth in metres, both offscreen (headless, ``import canny_twin`` sets ``MUJOCO_GL`` to
+    ``egl`` or ``osmesa`` unless it is set: :mod:`canny_twin.gl`).
     ``human`` opens MuJoCo's passive viewer and paces the loop to real time; where no display
     exists (no ``DISPLAY``/``WAYLAND_DISPLAY`` on Linux) or the viewer cannot start, it warns once
     and renders offscreen instead, keeping the frame in ``last_human_frame`` (``render`` still
@@ -97,8 +136,10 @@ class CannyEnv(gym.Env[ObsType, np.ndarray]):
     - ``observation_space``: the subclass' observation space (or set it after ``super().__init__``).
     - ``render_mode``: ``None``, ``"human"``, ``"rgb_array"`` or ``"depth_array"``.
     - ``width``, ``height``: image size in pixels (the offscreen buffer grows to fit).
-    - ``camera_name``: a camera of the model (``"follow"`` tracks the robot); ``None`` for the
-      free camera.
+    - ``camera_name``: a camera of the model; ``None`` for the free camera. Canny carries two
+      that track it: ``"follow"`` (the default, looking on at 30 deg elevation, for open floors)
+      and ``"overhead"`` (77 deg, which walls beside the robot do not hide: the default of the
+      environments with walls).
 
     ## Version History
     - v0: initial base (Gymnasium 1.4, MuJoCo 4).

@@ -46,7 +46,9 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
 
     ## Arguments
     ``room``: a :class:`~canny_twin.rooms.Room` or a room seed (int); ``force_threshold`` (N);
-    ``floor``, ``noise``, ``render_mode`` and the rest as the base class.
+    ``camera_name`` (default ``"overhead"``: steep enough that the room's 2 m walls never hide
+    the robot; ``"follow"`` would often look from inside a wall); ``floor``, ``noise``,
+    ``render_mode`` and the rest as the base class.
 
     ## Version History
     - v0: initial version.
@@ -61,6 +63,7 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         force_threshold: float = FORCE_THRESHOLD,
         floor: str = "vinyl",
         noise: SensorNoise | None = None,
+        camera_name: str | None = "overhead",
         **kwargs: Any,
     ) -> None:
         self.room = generate_room(room) if isinstance(room, (int, np.integer)) else room
@@ -69,7 +72,7 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         if not force_threshold > 0:
             raise ValueError(f"force_threshold must be positive, got {force_threshold}")
         self.force_threshold = float(force_threshold)
-        super().__init__(floor=floor, noise=noise, **kwargs)
+        super().__init__(floor=floor, noise=noise, camera_name=camera_name, **kwargs)
         self._contact = RoomContact(self.twin.model, self.twin.ids.robot_bodies)
         self._grid = room_grid(self.room)
         self._free = reachable_poses_mask(self.room, self._grid)

@@ -16,7 +16,7 @@ import numpy as np
 from gymnasium import spaces
 
 from canny_twin import constants as C
-from canny_twin.envs.base import CannyEnv
+from canny_twin.envs.base import CannyEnv, MissingAsNaN
 from canny_twin.floors import Floor
 from canny_twin.force_stick import (
     HAND_STIFFNESS,
@@ -158,8 +158,10 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
     - ``noise``: sensor noise; ``SensorNoise.none()`` for noise-free sensors.
     - ``start_radius``: half side of the square of start positions, m.
     - ``no_contact_point``: value of ``impact_point`` without contact, NaN by default (as the
-      datasets store it). Gymnasium's ``check_env`` compares infos with ``np.allclose``, which
-      never finds NaN equal to NaN, so it needs a number here (the tests pass 0.0).
+      datasets store it). ``impact_point`` is a :class:`~canny_twin.envs.base.MissingAsNaN`, a
+      plain float array whose comparisons count two NaN (missing) points as equal, so that
+      Gymnasium's ``check_env`` (``np.allclose`` and ``==``, under which NaN never equals itself)
+      finds the same step's infos equal.
     - ``max_lin_vel``, ``max_ang_vel``: action bounds, m/s and rad/s.
     - ``render_mode``, ``width``, ``height``, ``camera_name``: as in :class:`CannyEnv`.
 
@@ -278,10 +280,10 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
     def _get_info(self) -> dict[str, Any]:
         wrench, point, contact = self.stick.ground_truth()
         if not contact:
-            point = self._no_point.copy()
+            point = self._no_point
         return {
             "wrench": wrench,
-            "impact_point": point,
+            "impact_point": np.array(point, dtype=np.float64).view(MissingAsNaN),
             "contact": contact,
             "twist": self._twist,
             "command": self._last_command.copy(),

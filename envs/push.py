@@ -102,7 +102,9 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
     - ``force_gain``: k of Eq. 5.7, s/kg.
     - ``start_offset``, ``goal_tolerance``: m.
     - ``progress_weight``, ``discomfort_weight``, ``push_weight``, ``goal_reward``.
-    - ``render_mode``, ``width``, ``height``, ``camera_name``: as :class:`CannyEnv`.
+    - ``render_mode``, ``width``, ``height``, ``camera_name``: as :class:`CannyEnv`; the default
+      camera is ``"overhead"``, steep enough that the hallway's walls never hide the robot
+      (``"follow"`` looks on from behind a wall where the robot drives along one).
 
     ## Version History
     - v0: initial version (hallway of the study, articulated people with hidden preferences,
@@ -128,7 +130,7 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         render_mode: str | None = None,
         width: int = 480,
         height: int = 480,
-        camera_name: str | None = "follow",
+        camera_name: str | None = "overhead",
     ) -> None:
         if n_people not in (1, MAX_PEOPLE):
             raise ValueError(f"n_people must be 1 or 2, got {n_people}")
