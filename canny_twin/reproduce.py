@@ -83,6 +83,8 @@ class StageResult:
     """Figures of the quick training pipeline: shown, labelled, not counted."""
     rows: list[tuple[str, str, str]] = field(default_factory=list)
     """Further figures (figure, ours, thesis) for the stage's detail table."""
+    rows_basis: str = ""
+    """What the further figures rest on, when not the stage's findings (e.g. the quick run)."""
     files: list[Path] = field(default_factory=list)
 
 
@@ -331,6 +333,7 @@ def stage_force(args: argparse.Namespace, log: Progress) -> StageResult:
         for a, b, c in bench._figures(res)
         if "replay" not in str(a)
     ]
+    out.rows_basis = QUICK if not args.full else "full run"
     out.files = sorted(_results(args).glob("force_filters_*.png")) + [options.replay]
     return out
 
@@ -343,6 +346,14 @@ def stage_collision(args: argparse.Namespace, log: Progress) -> StageResult:
         log("collision: the shipped thesis-sized models on the 9 test rooms, mapped afresh")
         res = bench.evaluate_shipped(_results(args), log=lambda s: log(f"collision: {s}"))
         out.findings = _collision_findings(res, bench)
+        for name in ("occupancy", *(f"{a}.{r}" for r, a in bench.SHIPPED if a != "lenet"),
+                     *(f"fcn_upsample.{r}" for r, a in bench.SHIPPED if a == "lenet")):  # fmt: skip
+            if f"ap.{name}" in res:
+                ours = " / ".join(f"{100 * res[f'{k}.{name}']:.1f}" for k in
+                                  ("precision", "recall", "ap"))  # fmt: skip
+                t = bench.THESIS[name.split(".")[0]]
+                out.rows.append((f"Table 4.1 {name}, precision / recall / AP % ({SHIPPED})",
+                                 ours, f"{t[0]} / {t[1]} / {t[2]}"))  # fmt: skip
     log(
         f"collision: {'full' if args.full else 'quick'} pipeline (dataset, dilated FCN and "
         "LeNet, Fig. 4.6, retraining, navigation)"
@@ -596,6 +607,7 @@ def stage_push(args: argparse.Namespace, log: Progress) -> StageResult:
     ]
     learned = twin["paths"]["learned"]["min_dist_m"]["mean"]
     out.rows = [("learned paths' min distance, m", num(learned), "0.74 +- 0.10 (real demos)")]
+    out.rows_basis = basis
     out.files = sorted(_results(args).glob("social_navigation_twin*.png"))
     out.files += sorted(_results(args).glob("social_navigation_push*.rrd"))
     return out
