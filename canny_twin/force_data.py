@@ -361,7 +361,10 @@ def _record(
     """Run the environment and return the arrays of the format and generation facts."""
     from canny_twin.envs.force import CannyForceEnv, TeleopPolicy
 
-    env = CannyForceEnv(floor=floor, motion=spec.motion, press=spec.press)
+    # NaN marks 'no contact point' in the format (the env's default is a finite 0)
+    env = CannyForceEnv(
+        floor=floor, motion=spec.motion, press=spec.press, no_contact_point=math.nan
+    )
     n = spec.frames
     obs_buf = np.empty((n, 12), np.float32)
     out = {name: np.empty((n, *shape), dtype) for name, (shape, dtype) in FIELDS.items()}

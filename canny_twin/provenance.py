@@ -20,9 +20,18 @@ LOCK_FILE = REPO / "requirements.lock"
 
 # The libraries whose releases change figures (physics, learning, geometry, numerics) or files.
 PACKAGES = (
-    "mujoco", "torch", "numpy", "scipy", "gymnasium", "stable-baselines3", "dm-control",
-    "trimesh", "h5py", "rerun-sdk", "matplotlib",
-)  # fmt: skip
+    "mujoco",
+    "torch",
+    "numpy",
+    "scipy",
+    "gymnasium",
+    "stable-baselines3",
+    "dm-control",
+    "trimesh",
+    "h5py",
+    "rerun-sdk",
+    "matplotlib",
+)
 
 
 def versions() -> dict[str, str]:
@@ -49,17 +58,32 @@ def cpu() -> dict[str, object]:
     except OSError:
         pass
     wanted = ("avx2", "avx512f", "avx512_bf16", "amx_bf16", "amx_tile", "fma")
-    return {"model": model, "cores": os.cpu_count(), "flags": sorted(f for f in wanted if f in flags)}
+    return {
+        "model": model,
+        "cores": os.cpu_count(),
+        "flags": sorted(f for f in wanted if f in flags),
+    }
 
 
 def git_commit() -> str:
     """The checkout's commit, with ``+dirty`` when the work tree differs from it; ``unknown``
     outside a git checkout."""
     try:
-        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True,
-                              text=True, check=True, timeout=10).stdout.strip()  # fmt: skip
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                               cwd=REPO, capture_output=True, text=True, timeout=10).stdout  # fmt: skip
+        head = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=10,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return head + ("+dirty" if dirty.strip() else "")

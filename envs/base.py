@@ -42,47 +42,6 @@ def _display_available() -> bool:
     return display_available()
 
 
-def _nan_mask(x: object) -> np.ndarray | bool:
-    x = np.asarray(x)
-    return np.isnan(x) if x.dtype.kind in "fc" else False
-
-
-def _plain(x: Any) -> Any:
-    if isinstance(x, MissingAsNaN):
-        return x.view(np.ndarray)
-    if isinstance(x, (tuple, list)):
-        return type(x)(_plain(v) for v in x)
-    return x
-
-
-class MissingAsNaN(np.ndarray):
-    """A float array of ``info`` in which NaN marks a missing value (say, no contact point).
-
-    It is a plain ``ndarray`` in every respect (values, dtype, arithmetic, ``np.isnan``, storing
-    it into a dataset array, pickling) but one: comparisons treat two missing values as equal.
-    ``==`` is True where both are NaN, and ``np.isclose``, ``np.allclose`` and ``np.array_equal``
-    use ``equal_nan=True``. So two steps that are the same compare equal, as Gymnasium's
-    ``check_env`` requires of reproducible infos (it compares them with ``np.allclose`` and
-    ``==``, under which IEEE NaN is never equal to itself). The results of any numpy operation on
-    it are plain arrays. Make one with ``np.asarray(values, float).view(MissingAsNaN)``.
-    """
-
-    def __array_ufunc__(self, ufunc: np.ufunc, method: str, *inputs: Any, **kwargs: Any) -> Any:
-        plain = _plain(inputs)
-        if "out" in kwargs:
-            kwargs["out"] = _plain(kwargs["out"])
-        result = getattr(ufunc, method)(*plain, **kwargs)
-        if method == "__call__" and ufunc in (np.equal, np.not_equal) and len(plain) == 2:
-            both = _nan_mask(plain[0]) & _nan_mask(plain[1])
-            result = (result | both) if ufunc is np.equal else (result & ~both)
-        return result
-
-    def __array_function__(self, func: Any, types: Any, args: Any, kwargs: Any) -> Any:
-        if func in (np.isclose, np.allclose, np.array_equal):
-            kwargs = {**kwargs, "equal_nan": True}
-        return func(*_plain(args), **{k: _plain(v) for k, v in kwargs.items()})
-
-
 class CannyEnv(gym.Env[ObsType, np.ndarray]):
     """Canny on a floor, commanded by body twist at 50 Hz: the base of every Canny environment.
 

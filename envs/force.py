@@ -16,7 +16,7 @@ import numpy as np
 from gymnasium import spaces
 
 from canny_twin import constants as C
-from canny_twin.envs.base import CannyEnv, MissingAsNaN
+from canny_twin.envs.base import CannyEnv
 from canny_twin.floors import Floor
 from canny_twin.force_stick import (
     HAND_STIFFNESS,
@@ -157,11 +157,10 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
     - ``press``: a :class:`~canny_twin.force_stick.PressConfig` (timing, force, where).
     - ``noise``: sensor noise; ``SensorNoise.none()`` for noise-free sensors.
     - ``start_radius``: half side of the square of start positions, m.
-    - ``no_contact_point``: value of ``impact_point`` without contact, NaN by default (as the
-      datasets store it). ``impact_point`` is a :class:`~canny_twin.envs.base.MissingAsNaN`, a
-      plain float array whose comparisons count two NaN (missing) points as equal, so that
-      Gymnasium's ``check_env`` (``np.allclose`` and ``==``, under which NaN never equals itself)
-      finds the same step's infos equal.
+    - ``no_contact_point``: value of ``impact_point`` without contact, 0 by default (``contact``
+      says whether the point is real; a finite value keeps infos comparable, as Gymnasium's
+      ``check_env`` compares them with ``==`` and NaN never equals itself). The datasets store
+      NaN there and ask for it with ``no_contact_point=math.nan``.
     - ``max_lin_vel``, ``max_ang_vel``: action bounds, m/s and rad/s.
     - ``render_mode``, ``width``, ``height``, ``camera_name``: as in :class:`CannyEnv`.
 
@@ -177,7 +176,7 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
         press: PressConfig | None = None,
         noise: SensorNoise | None = None,
         start_radius: float = 1.0,
-        no_contact_point: float = math.nan,
+        no_contact_point: float = 0.0,
         max_lin_vel: float = TELEOP_MAX_LIN_VEL,
         max_ang_vel: float = TELEOP_MAX_ANG_VEL,
         render_mode: str | None = None,
@@ -283,7 +282,7 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
             point = self._no_point
         return {
             "wrench": wrench,
-            "impact_point": np.array(point, dtype=np.float64).view(MissingAsNaN),
+            "impact_point": np.array(point, dtype=np.float64),
             "contact": contact,
             "twist": self._twist,
             "command": self._last_command.copy(),

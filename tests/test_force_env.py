@@ -59,8 +59,7 @@ def motion_run() -> dict:
 
 
 def test_check_env_passes_with_only_the_unnormalized_twist_warning() -> None:
-    # check_env compares infos with np.allclose (NaN != NaN): a number for "no impact point"
-    env = gym.make(ENV_ID, press=BUSY, no_contact_point=0.0).unwrapped
+    env = gym.make(ENV_ID, press=BUSY).unwrapped
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env, skip_render_check=True)
@@ -105,7 +104,7 @@ def test_impact_point_lies_on_the_shell_and_on_the_wrenchs_line_of_action(
 ) -> None:
     contact = motion_run["contact"]
     point = motion_run["impact_point"]
-    assert np.isnan(point[~contact]).all() and np.isfinite(point[contact]).all()
+    assert (point[~contact] == 0.0).all() and np.isfinite(point[contact]).all()
     assert (motion_run["wrench"][~contact] == 0.0).all()
     p = point[contact]
     side = np.max(

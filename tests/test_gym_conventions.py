@@ -24,7 +24,6 @@ from gymnasium.utils.env_checker import check_env, data_equivalence
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 from canny_twin.envs import REGISTRATIONS
-from canny_twin.envs.base import MissingAsNaN
 from canny_twin.gl import choose_gl_backend
 
 IDS = [reg.id for reg in REGISTRATIONS]
@@ -85,10 +84,9 @@ def test_stable_baselines3_check_env_passes_with_default_arguments(env_id: str) 
     assert unexpected(caught) == []
 
 
-def test_force_infos_of_the_same_seed_and_action_are_equal_nan_impact_point_included() -> None:
-    # The root cause of the old check_env failure: without contact the impact point is NaN (as
-    # the datasets store it), and NaN != NaN under np.allclose and ==, though the step was the
-    # same. It is still NaN, but two missing points now compare equal, and only those.
+def test_force_infos_of_the_same_seed_and_action_are_equal() -> None:
+    # The old check_env failure: without contact the impact point was NaN, and NaN != NaN under
+    # np.allclose and ==, though the step was the same. The env's default is now a finite 0.
     env = gym.make("CannyForce-v0").unwrapped
     action = np.array([0.3, -0.2, 0.4], np.float32)
     infos = []
@@ -96,14 +94,8 @@ def test_force_infos_of_the_same_seed_and_action_are_equal_nan_impact_point_incl
         env.reset(seed=123)
         infos.append(env.step(action)[4])
     a, b = infos
-    assert not a["contact"] and np.isnan(a["impact_point"]).all()
-    assert isinstance(a["impact_point"], MissingAsNaN)
-    assert data_equivalence(a, b) and data_equivalence(a, b, exact=True)
-    point = np.array([0.1, 0.2, 0.3]).view(MissingAsNaN)
-    assert not data_equivalence(a["impact_point"], point)
-    assert not np.allclose(point, point + 1e-3)
-    assert (a["impact_point"] != point).all()
-    assert type(a["impact_point"] + 1.0) is np.ndarray  # arithmetic gives plain arrays
+    assert not a["contact"] and (a["impact_point"] == 0.0).all()
+    assert data_equivalence(a, b, exact=True)
     env.close()
 
 
