@@ -5,9 +5,9 @@ Usage::
     python assets/make_meshes.py          # (re)write assets/meshes/shell.stl and wheel.stl
     python assets/make_meshes.py --check  # exit 1 if the files on disk are missing or stale
 
-The meshes come from :mod:`canny_twin.geometry` with the default dimensions of
-:mod:`canny_twin.constants`: binary STL with an all-zero header, float32 normals and vertices in
-the functions' deterministic order. Each mesh is checked to be watertight, consistently wound
+The meshes come from :mod:`canny_twin.robot.geometry` with the default dimensions of
+:mod:`canny_twin.robot.constants`: binary STL with an all-zero header, float32 normals and vertices
+in the functions' deterministic order. Each mesh is checked to be watertight, consistently wound
 and of positive volume before it is written.
 
 A file counts as current when its geometry matches the regenerated mesh within
@@ -36,8 +36,8 @@ import trimesh
 from scipy.spatial import cKDTree
 from trimesh.exchange.stl import export_stl
 
-from canny_twin.constants import SHELL_MESH
-from canny_twin.geometry import hexagonal_prism, lobed_wheel
+from canny_twin.robot.constants import SHELL_MESH
+from canny_twin.robot.geometry import hexagonal_prism, lobed_wheel
 
 ASSETS = Path(__file__).resolve().parent
 MESHES = {

@@ -53,7 +53,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import collision_maps as B  # noqa: E402
 
-from canny_twin.collision_data import (  # noqa: E402
+from canny_twin.data.collision_data import (  # noqa: E402
     FORCE_THRESHOLD,
     NEAR_MISS,
     CollisionConfig,
@@ -63,14 +63,14 @@ from canny_twin.collision_data import (  # noqa: E402
     stop_and_perceive,
 )
 from canny_twin.learners import collision_fcn as fcn  # noqa: E402
-from canny_twin.mapping import (  # noqa: E402
+from canny_twin.provenance import provenance  # noqa: E402
+from canny_twin.scenes.mapping import (  # noqa: E402
     ground_truth_map,
     reachable_poses_mask,
     room_grid,
     sample_free_poses,
 )
-from canny_twin.provenance import provenance  # noqa: E402
-from canny_twin.rooms import generate_room, split_seeds  # noqa: E402
+from canny_twin.scenes.rooms import generate_room, split_seeds  # noqa: E402
 
 SECTIONS = ("heading", "impact", "fusion", "navigation", "oracle", "near_miss")
 

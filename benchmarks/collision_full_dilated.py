@@ -35,10 +35,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import collision_maps as B  # noqa: E402
 
-from canny_twin.collision_data import load_dataset  # noqa: E402
+from canny_twin.data.collision_data import load_dataset  # noqa: E402
 from canny_twin.learners import collision_fcn as fcn  # noqa: E402
 from canny_twin.provenance import provenance  # noqa: E402
-from canny_twin.rooms import split_seeds  # noqa: E402
+from canny_twin.scenes.rooms import split_seeds  # noqa: E402
 
 EXAMPLES = 200_000
 
@@ -177,9 +177,9 @@ def main(argv: list[str] | None = None) -> dict:
 
 
 def ship(res: dict, manifest: dict, trained: dict[str, Path], recipe: str, command: str) -> None:
-    """Publish the thesis-sized models of one run to ``models/`` (canny_twin.shipped), each with
-    the dataset's checksum and the run's Table 4.1 figures."""
-    from canny_twin import shipped
+    """Publish the thesis-sized models of one run to ``models/`` (canny_twin.data.shipped), each
+    with the dataset's checksum and the run's Table 4.1 figures."""
+    from canny_twin.data import shipped
 
     data = {"sha256": manifest["sha256"], "counts": manifest["counts"], "examples": EXAMPLES,
             "near_miss": res["near_miss"], "free_heading": res["free_heading"]}  # fmt: skip

@@ -43,8 +43,7 @@ import numpy as np
 import torch
 from scipy import ndimage
 
-from canny_twin import constants as C
-from canny_twin.collision_data import (
+from canny_twin.data.collision_data import (
     NEAR_MISS,
     CollisionConfig,
     CollisionDataset,
@@ -54,7 +53,9 @@ from canny_twin.collision_data import (
     load_dataset,
 )
 from canny_twin.learners import collision_fcn as fcn
-from canny_twin.mapping import (
+from canny_twin.provenance import provenance
+from canny_twin.robot import constants as C
+from canny_twin.scenes.mapping import (
     UNKNOWN,
     Grid,
     extract_patches,
@@ -64,8 +65,7 @@ from canny_twin.mapping import (
     room_grid,
     sample_free_poses,
 )
-from canny_twin.provenance import provenance
-from canny_twin.rooms import generate_room, split_seeds
+from canny_twin.scenes.rooms import generate_room, split_seeds
 
 REPO = Path(__file__).resolve().parent.parent
 RESULTS = REPO / "results"
@@ -401,7 +401,7 @@ def evaluate_shipped(out: Path | None, nav_pairs: int = 30, log=print) -> dict:
     room, rng seed 0 as in ``collision_full_dilated.py``), and the 100 x 100 segmentation
     time. Models that are not shipped are listed under ``missing``. Writes
     ``collision_maps_shipped.json`` to ``out`` when given."""
-    from canny_twin import shipped
+    from canny_twin.data import shipped
 
     res: dict = {"models": {}, "missing": [], "nav_pairs_per_room": nav_pairs}
     models = {}
@@ -710,7 +710,7 @@ def main(argv: list[str] | None = None) -> dict:
     # 7. plots, replay, results
     args.out.mkdir(parents=True, exist_ok=True)
     _plots(args.out, stem, maps, test_rooms, preds, fig46, retrain)
-    from canny_twin.collision_replay import write_collision_replay
+    from canny_twin.replay.collision import write_collision_replay
 
     args.replay.parent.mkdir(parents=True, exist_ok=True)
     occ, gt, _ = maps[test_rooms[0]]

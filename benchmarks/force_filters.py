@@ -1,7 +1,7 @@
 """Benchmark of thesis Sec. 3.5: the force filters on the CannyForce suite (Tables 3.2, 3.3,
 Fig. 3.8-3.10).
 
-Pipeline: generate the suite of Table 3.1 (``canny_twin.force_data.generate_suite``), then on
+Pipeline: generate the suite of Table 3.1 (``canny_twin.data.force_data.generate_suite``), then on
 ``vinyl_motion_train`` (validation set for model selection):
 
 * lowpass: order and cut-offs by grid search, delay compensated (Sec. 3.5.2);
@@ -31,8 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from canny_twin import constants as C
-from canny_twin import force_data
+from canny_twin.data import force_data
 from canny_twin.learners.force_filters import (
     FORCE_SETS,
     ForceSet,
@@ -51,6 +50,7 @@ from canny_twin.learners.kalman import fit_noise, identify_mount, record_step_re
 from canny_twin.learners.lowpass import grid_search_lowpass
 from canny_twin.learners.tdnn import TDNNConfig, save_checkpoint, train_tdnn
 from canny_twin.provenance import provenance
+from canny_twin.robot import constants as C
 
 METHODS = ("unfiltered", "lowpass", "kalman", "nn")
 GENERATION_TARGET_S = 60.0  # the whole default suite, on the 2-core machine (issue 3)
@@ -140,7 +140,7 @@ def generate(args: Args) -> tuple[Path, float, str]:
     out = Path(args.data_dir) / f"seed{args.seed}_scale{args.scale:g}"
     t0 = time.perf_counter()
     force_data.generate_suite(out, seed=args.seed, scale=args.scale, workers=args.workers)
-    source = "canny_twin.force_data"
+    source = "canny_twin.data.force_data"
     return out, time.perf_counter() - t0, source
 
 
@@ -206,7 +206,7 @@ def run(args: Args) -> dict:
     print(f"lowpass: M={search.order}, cut-offs {search.cutoffs_hz} Hz")
 
     # Kalman: identification in the twin, noise fit on the training set (Sec. 3.4.1)
-    from canny_twin.twin import CannyTwin
+    from canny_twin.robot.twin import CannyTwin
 
     t0 = time.perf_counter()
     responses, mass, lever = record_step_responses(lambda: CannyTwin(floor="vinyl", seed=args.seed))
@@ -275,7 +275,7 @@ def run(args: Args) -> dict:
 
     res["targets"] = targets(res)
     if args.replay is not None:  # a fresh episode (seed not in the suite); resets the filters
-        from canny_twin.force_replay import write_force_replay
+        from canny_twin.replay.force import write_force_replay
 
         args.replay.parent.mkdir(parents=True, exist_ok=True)
         summary = write_force_replay(
@@ -314,7 +314,7 @@ def targets(res: dict) -> dict[str, bool]:
     return {k: bool(v) for k, v in met.items()}
 
 
-# --- Shipped models (models/force_*.pt|json, canny_twin.shipped) ---------------------------------
+# --- Shipped models (models/force_*.pt|json, canny_twin.data.shipped) -----------------------------
 
 SHIPPED = {"nn": "force_tdnn", "kalman": "force_kalman", "lowpass": "force_lowpass"}
 """Filter -> name of its shipped model, trained by the full run (``--ship`` publishes them)."""
@@ -324,7 +324,7 @@ SHIP_COMMAND = "python benchmarks/force_filters.py --memories 0 5 10 20 --sweep-
 def shipped_filters() -> dict:
     """The full run's TDNN, Kalman filter and lowpass, from ``models/`` after their checksums
     are verified (ShippedModelError otherwise); the TDNN loads with ``weights_only=True``."""
-    from canny_twin import shipped
+    from canny_twin.data import shipped
     from canny_twin.learners.kalman import KalmanForceFilter, MountModel
     from canny_twin.learners.lowpass import FIRLowpass
     from canny_twin.learners.tdnn import load_checkpoint
@@ -369,7 +369,7 @@ def ship(res: dict, checkpoint: Path, args: Args) -> None:
     """Publish the run's TDNN, Kalman and lowpass to ``models/`` with their figures."""
     import tempfile
 
-    from canny_twin import shipped
+    from canny_twin.data import shipped
 
     manifest = json.loads((Path(res["data_dir"]) / "vinyl_motion_train.json").read_text())
     data = {"path": f"{res['data_dir']}/vinyl_motion_train.h5", "sha256": manifest.get("sha256"),
@@ -403,8 +403,8 @@ def _write_json(path: Path, res: dict) -> None:
 
 
 def _design_mount() -> dict:
-    """The twin's designed mount (canny_twin/mount.py), to compare the identification with."""
-    from canny_twin.mount import design_mount
+    """The twin's designed mount (canny_twin/robot/mount.py), to compare the identification with."""
+    from canny_twin.robot.mount import design_mount
 
     dm = design_mount()
     return {"d": C.SHELL_COM_ABOVE_SENSOR, "k_l": dm.k_lin, "k_phi": dm.k_rot, "c_l": dm.c_lin,

@@ -32,11 +32,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from canny_twin import constants as C
-from canny_twin.floors import FLOORS
-from canny_twin.model import Box
 from canny_twin.provenance import provenance
-from canny_twin.twin import CannyTwin
+from canny_twin.robot import constants as C
+from canny_twin.robot.floors import FLOORS
+from canny_twin.robot.model import Box
+from canny_twin.robot.twin import CannyTwin
 
 RESULTS = Path(__file__).resolve().parent.parent / "results"
 TARGET_CONTACT_STEPS = 1.0e5

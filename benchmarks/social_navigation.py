@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from canny_twin import passing_demos as pdm
+from canny_twin.data import passing_demos as pdm
 from canny_twin.learners import grid_mdp
 from canny_twin.learners import maxent_irl as mi
 from canny_twin.provenance import provenance
@@ -254,16 +254,17 @@ def run_twin(*, data: Path | None, quick: bool, seed: int, out: Path) -> dict:
     cycle-2 pushed paths, learned-policy paths, preferred paths and obstacle avoidance; the error
     of the learned minimum passing distance against each person's true preference; a combined
     model on all cycle-2 demonstrations for the Fig. 5.12/5.13 heatmaps."""
-    from canny_twin import hallway as H
-    from canny_twin import interaction as I
-    from canny_twin import people as P
+    from canny_twin.scenes import hallway as H
+    from canny_twin.scenes import passing
+    from canny_twin.scenes import people as P
+    from canny_twin.studies import social_navigation as social
 
     t0 = time.perf_counter()
     population = P.study_population()[: 4 if quick else None]
     lay = H.layout()
-    scene = I.HallwayScene(lay, [population[0]])
+    scene = passing.HallwayScene(lay, [population[0]])
     results = [
-        I.run_participant(
+        social.run_participant(
             p, seed=seed + k, scene=scene, n_learned=10 if quick else 30,
             max_iterations=150 if quick else 500,
         )
@@ -274,19 +275,25 @@ def run_twin(*, data: Path | None, quick: bool, seed: int, out: Path) -> dict:
         "obstacle": [],
     }  # fmt: skip
     for r in results:
-        props["cycle2"] += [I.path_props(rec.xy, lay) for rec in r.cycle2]
-        props["learned"] += [I.path_props(I.grid_to_world_path(c), lay) for c in r.learned_paths]
-        props["learned_cells"] += [I.path_props(H.cell_centre(c), lay) for c in r.learned_paths]
-        props["learned_mode"].append(I.path_props(I.grid_to_world_path(r.learned_mode), lay))
-        props["preferred"].append(I.path_props(r.preferred_xy, lay))
-    props["obstacle"].append(I.path_props(H.cell_centre(results[0].obstacle_cells), lay))
+        props["cycle2"] += [social.path_props(rec.xy, lay) for rec in r.cycle2]
+        props["learned"] += [
+            social.path_props(passing.grid_to_world_path(c), lay) for c in r.learned_paths
+        ]
+        props["learned_cells"] += [
+            social.path_props(H.cell_centre(c), lay) for c in r.learned_paths
+        ]
+        props["learned_mode"].append(
+            social.path_props(passing.grid_to_world_path(r.learned_mode), lay)
+        )
+        props["preferred"].append(social.path_props(r.preferred_xy, lay))
+    props["obstacle"].append(social.path_props(H.cell_centre(results[0].obstacle_cells), lay))
     errors = [r.learned_min_dist - r.participant.preferred_distance_m for r in results]
     mode_errors = [r.learned_mode_min_dist - r.participant.preferred_distance_m for r in results]
     pushes1 = [rec.pushes for r in results for rec in r.cycle1]
     pushes2 = [rec.pushes for r in results for rec in r.cycle2]
     # the combined model of Fig. 5.12: one IRL run on the cycle-2 demonstrations of everyone
     t_comb = time.perf_counter()
-    combined = I._irl(scene.free, [d for r in results for d in r.demos2],
+    combined = social._irl(scene.free, [d for r in results for d in r.demos2],
                       np.array(lay.people_cells), mi.PUBLISHED_INIT, 500)  # fmt: skip
     combined_s = time.perf_counter() - t_comb
     section = {
@@ -346,7 +353,7 @@ def run_twin(*, data: Path | None, quick: bool, seed: int, out: Path) -> dict:
     section["plot"] = str(_plot_twin(out=out, theta=combined.theta).name)
     section["plot_paths"] = str(_plot_twin_paths(out=out, paths=section["paths"]).name)
     try:
-        from canny_twin.push_replay import write_push_replay
+        from canny_twin.replay.push import write_push_replay
 
         rrd = write_push_replay(out / "social_navigation_push.rrd", participant=0, seed=seed,
                                 result=results[0])  # fmt: skip
@@ -380,7 +387,7 @@ def _plot_twin(*, out: Path, theta: np.ndarray) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from canny_twin import hallway as H
+    from canny_twin.scenes import hallway as H
 
     fig, axes = plt.subplots(3, 2, figsize=(16, 9), constrained_layout=True)
     x0, y0 = H.GRID_ORIGIN
@@ -471,10 +478,11 @@ def run_ppo(*, data: Path | None, quick: bool, seed: int, out: Path) -> dict:
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    from canny_twin import hallway as H
-    from canny_twin import interaction as I
-    from canny_twin import navigation as N
     from canny_twin.envs import EnvRegistration, register_envs
+    from canny_twin.scenes import hallway as H
+    from canny_twin.scenes import navigation as N
+    from canny_twin.scenes import passing
+    from canny_twin.studies import social_navigation as social
 
     register_envs([EnvRegistration("CannyPush-v0", "canny_twin.envs.push:CannyPushEnv",
                                    max_episode_steps=2000)])  # fmt: skip
@@ -502,9 +510,9 @@ def run_ppo(*, data: Path | None, quick: bool, seed: int, out: Path) -> dict:
     # the IRL policy: a path sampled from the participant's learned cycle-2 reward, followed
     # by the path follower (v_n as the action; the env adds the pushes' v_c)
     participant = env.unwrapped.participants[0]
-    res = I.run_participant(participant, seed=seed, n_learned=episodes,
+    res = social.run_participant(participant, seed=seed, n_learned=episodes,
                             max_iterations=150 if quick else 500)  # fmt: skip
-    paths = iter([I.grid_to_world_path(c) for c in res.learned_paths] * 2)
+    paths = iter([passing.grid_to_world_path(c) for c in res.learned_paths] * 2)
     state: dict = {}
 
     def irl_policy(obs: np.ndarray, e) -> np.ndarray:
@@ -515,7 +523,7 @@ def run_ppo(*, data: Path | None, quick: bool, seed: int, out: Path) -> dict:
             state["f"] = N.PathFollower(np.vstack([start, path[1:]]))
         pose = twin.base_pose()
         return N.navigation_twist(state["f"].velocity(pose[:2]), yaw=pose[2],
-                                  yaw_ref=I.ROBOT_YAW)  # fmt: skip
+                                  yaw_ref=passing.ROBOT_YAW)  # fmt: skip
 
     irl = _push_metrics(env, irl_policy, episodes=episodes, seed=seed + 1000)
     env.close()

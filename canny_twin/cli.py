@@ -43,7 +43,7 @@ from canny_twin.reproduce import cmd_reproduce
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    from canny_twin.demo import run_demo
+    from canny_twin.replay.demo import run_demo
 
     summary = run_demo(floor=args.floor, seconds=args.seconds, seed=args.seed,
                        replay_path=make_parent(args.out))  # fmt: skip
@@ -52,9 +52,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    from canny_twin import constants as C
-    from canny_twin.model import build_model
-    from canny_twin.mount import design_mount
+    from canny_twin.robot import constants as C
+    from canny_twin.robot.model import build_model
+    from canny_twin.robot.mount import design_mount
 
     model = build_model(floor=args.floor)
     print(f"bodies {model.nbody}  dofs {model.nv}  actuators {model.nu}  sensors {model.nsensor}")
@@ -64,8 +64,8 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 GENERATORS = {  # dataset kind -> module with main(argv)
-    "force": "canny_twin.force_data",
-    "collision": "canny_twin.collision_data",
+    "force": "canny_twin.data.force_data",
+    "collision": "canny_twin.data.collision_data",
 }
 GENERATOR_HELP = {
     "force": "the force datasets of thesis Table 3.1 (HDF5 + JSON manifest per set)",
@@ -80,7 +80,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from canny_twin.floors import FLOORS
+    from canny_twin.robot.floors import FLOORS
 
     parser = argparse.ArgumentParser(prog="canny-twin", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)

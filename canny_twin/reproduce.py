@@ -120,12 +120,12 @@ def stage_model(args: argparse.Namespace, log: Progress) -> StageResult:
     reading, force within 2 % and impact point within 2 cm via the exact hexagon."""
     import numpy as np
 
-    from canny_twin import constants as C
-    from canny_twin.demo import KNOWN_PUSH_FORCE, KNOWN_PUSHES, face_point, hold_known_push
-    from canny_twin.floors import FLOORS
-    from canny_twin.geometry import impact_point_hexagon
-    from canny_twin.sensors import SensorNoise
-    from canny_twin.twin import CannyTwin
+    from canny_twin.replay.demo import KNOWN_PUSH_FORCE, KNOWN_PUSHES, face_point, hold_known_push
+    from canny_twin.robot import constants as C
+    from canny_twin.robot.floors import FLOORS
+    from canny_twin.robot.geometry import impact_point_hexagon
+    from canny_twin.robot.sensors import SensorNoise
+    from canny_twin.robot.twin import CannyTwin
 
     weight = C.SHELL_MASS * C.GRAVITY
     readings = {}
@@ -165,8 +165,8 @@ def stage_model(args: argparse.Namespace, log: Progress) -> StageResult:
 def stage_demo(args: argparse.Namespace, log: Progress) -> StageResult:
     """Demo episodes on every floor (the vinyl one as a replay): the driving disturbance and a
     push at rest and in motion, as the unfiltered reading sees them while they happen."""
-    from canny_twin.demo import run_demo
-    from canny_twin.floors import FLOORS
+    from canny_twin.replay.demo import run_demo
+    from canny_twin.robot.floors import FLOORS
 
     out = StageResult()
     for name in FLOORS:
@@ -283,7 +283,7 @@ def _force_findings(res: dict, basis: str, prefix: str) -> list[Finding]:
 
 def stage_force(args: argparse.Namespace, log: Progress) -> StageResult:
     """Chapter 3: the shipped filters on a fresh full-size suite; the quick pipeline."""
-    from canny_twin import shipped
+    from canny_twin.data import shipped
 
     bench = _benchmark("force_filters")
     out = StageResult()
@@ -501,7 +501,7 @@ def _collision_findings(res: dict, bench: ModuleType) -> list[Finding]:
 
 def stage_irl_real(args: argparse.Namespace, log: Progress) -> StageResult:
     """Chapter 5: MaxEnt IRL on the study's real passing demonstrations (issue 5)."""
-    from canny_twin.passing_demos import default_path
+    from canny_twin.data.passing_demos import default_path
 
     out = StageResult()
     if not Path(default_path()).exists():  # the study's data is test data beside the clone

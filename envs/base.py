@@ -1,10 +1,10 @@
 """The one thin base class of every Canny environment, after Gymnasium's MuJoCo v5 ``MujocoEnv``.
 
-:class:`CannyEnv` holds the plumbing: the :class:`~canny_twin.twin.CannyTwin` (model, data, the
-50 Hz control loop with its frame skip), the twist action space, seeding of the episode generator
-and of the sensor noise, action validation and lazy rendering. A concrete environment overrides
-only the hooks (``_get_obs``, ``_get_rew``, ``_terminated``, ``reset_model``, ``_get_reset_info``,
-``_get_info``) and declares its ``observation_space``.
+:class:`CannyEnv` holds the plumbing: the :class:`~canny_twin.robot.twin.CannyTwin` (model, data,
+the 50 Hz control loop with its frame skip), the twist action space, seeding of the episode
+generator and of the sensor noise, action validation and lazy rendering. A concrete environment
+overrides only the hooks (``_get_obs``, ``_get_rew``, ``_terminated``, ``reset_model``,
+``_get_reset_info``, ``_get_info``) and declares its ``observation_space``.
 
 Nothing unpicklable is made in ``__init__``: the renderer (an OpenGL context) and the on-screen
 viewer are created on the first :meth:`CannyEnv.render` and dropped when the env is pickled, so
@@ -22,13 +22,13 @@ import mujoco
 import numpy as np
 from gymnasium import logger, spaces
 
-from canny_twin import constants as C
-from canny_twin.floors import Floor
 from canny_twin.gl import display_available
-from canny_twin.kinematics import twist_floats
-from canny_twin.model import Box
-from canny_twin.sensors import SensorNoise
-from canny_twin.twin import CannyTwin
+from canny_twin.robot import constants as C
+from canny_twin.robot.floors import Floor
+from canny_twin.robot.kinematics import twist_floats
+from canny_twin.robot.model import Box
+from canny_twin.robot.sensors import SensorNoise
+from canny_twin.robot.twin import CannyTwin
 
 ObsType = TypeVar("ObsType")
 

@@ -7,13 +7,12 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 
-from canny_twin import constants as C
-from canny_twin.collision_data import FORCE_THRESHOLD, RoomContact
 from canny_twin.envs.base import CannyEnv
-from canny_twin.mapping import reachable_poses_mask, room_grid, sample_free_poses
-from canny_twin.rooms import Room, generate_room
-from canny_twin.sensors import SensorNoise, laser_directions, laser_scan
-from canny_twin.twin import CannyTwin
+from canny_twin.robot import constants as C
+from canny_twin.robot.sensors import SensorNoise, laser_directions, laser_scan
+from canny_twin.robot.twin import CannyTwin
+from canny_twin.scenes.mapping import reachable_poses_mask, room_grid, sample_free_poses
+from canny_twin.scenes.rooms import FORCE_THRESHOLD, Room, RoomContact, generate_room
 
 BIG = 1e3
 
@@ -45,8 +44,8 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
     world (x, y) (zeros without contact), ``pose``, and ``perceived`` the termination flag.
 
     ## Arguments
-    ``room``: a :class:`~canny_twin.rooms.Room` or a room seed (int); ``force_threshold`` (N);
-    ``camera_name`` (default ``"overhead"``: steep enough that the room's 2 m walls never hide
+    ``room``: a :class:`~canny_twin.scenes.rooms.Room` or a room seed (int); ``force_threshold``
+    (N); ``camera_name`` (default ``"overhead"``: steep enough that the room's 2 m walls never hide
     the robot; ``"follow"`` would often look from inside a wall); ``floor``, ``noise``,
     ``render_mode`` and the rest as the base class.
 

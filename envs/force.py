@@ -1,10 +1,10 @@
 """CannyForce-v0: teleoperated motion on a chosen floor while a force stick presses the shell.
 
 The data source of thesis chapter 3: the robot's own F/T and IMU readings at 50 Hz, while a
-simulated person (:mod:`canny_twin.force_stick`) presses the shell through a real MuJoCo contact
-and the ground truth (external wrench, impact point, contact) comes from that contact. The
+simulated person (:mod:`canny_twin.scenes.force_stick`) presses the shell through a real MuJoCo
+contact and the ground truth (external wrench, impact point, contact) comes from that contact. The
 action is the commanded twist, so an agent can drive; :class:`TeleopPolicy` is the built-in
-random teleoperator that drives for data generation (:mod:`canny_twin.force_data`).
+random teleoperator that drives for data generation (:mod:`canny_twin.data.force_data`).
 """
 
 from __future__ import annotations
@@ -15,10 +15,13 @@ from typing import Any, SupportsFloat
 import numpy as np
 from gymnasium import spaces
 
-from canny_twin import constants as C
 from canny_twin.envs.base import CannyEnv
-from canny_twin.floors import Floor
-from canny_twin.force_stick import (
+from canny_twin.robot import constants as C
+from canny_twin.robot.floors import Floor
+from canny_twin.robot.model import build_spec
+from canny_twin.robot.sensors import SensorNoise
+from canny_twin.robot.twin import CannyTwin
+from canny_twin.scenes.force_stick import (
     HAND_STIFFNESS,
     ForceStick,
     Press,
@@ -26,9 +29,6 @@ from canny_twin.force_stick import (
     add_force_stick,
     sample_press,
 )
-from canny_twin.model import build_spec
-from canny_twin.sensors import SensorNoise
-from canny_twin.twin import CannyTwin
 
 TELEOP_MAX_LIN_VEL = 0.75  # thesis Sec. 3.5.1: |v| <= 0.75 m/s
 TELEOP_MAX_ANG_VEL = 1.5  # |omega| <= 1.5 rad/s
@@ -154,7 +154,7 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
     ## Arguments
     - ``floor``: preset name (``vinyl``, ``stone``, ``carpet``) or any :class:`Floor`.
     - ``motion``: drive with the action (True) or stand still (False).
-    - ``press``: a :class:`~canny_twin.force_stick.PressConfig` (timing, force, where).
+    - ``press``: a :class:`~canny_twin.scenes.force_stick.PressConfig` (timing, force, where).
     - ``noise``: sensor noise; ``SensorNoise.none()`` for noise-free sensors.
     - ``start_radius``: half side of the square of start positions, m.
     - ``no_contact_point``: value of ``impact_point`` without contact, 0 by default (``contact``

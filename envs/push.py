@@ -10,15 +10,15 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from canny_twin import hallway as H
 from canny_twin.envs.base import CannyEnv
-from canny_twin.floors import Floor
-from canny_twin.interaction import ROBOT_YAW, HallwayScene
-from canny_twin.kinematics import world_to_body
-from canny_twin.navigation import FORCE_GAIN, ForceFeedback, ForceSource
-from canny_twin.people import Participant, get_participant, study_population
-from canny_twin.sensors import SensorNoise
-from canny_twin.twin import CannyTwin
+from canny_twin.robot.floors import Floor
+from canny_twin.robot.kinematics import world_to_body
+from canny_twin.robot.sensors import SensorNoise
+from canny_twin.robot.twin import CannyTwin
+from canny_twin.scenes import hallway as H
+from canny_twin.scenes.navigation import FORCE_GAIN, ForceFeedback, ForceSource
+from canny_twin.scenes.passing import ROBOT_YAW, HallwayScene
+from canny_twin.scenes.people import Participant, get_participant, study_population
 
 MAX_PEOPLE = 2
 OBS_BOUND = 1e4  # finite bounds far outside anything the twin reads (values are clipped)
@@ -43,10 +43,11 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
     """Canny drives through the study's hallway past people with hidden passing preferences.
 
     The scene is the hallway of the thesis' passing study in its costmap frame
-    (:mod:`canny_twin.hallway`): the robot starts near cell (85, 26), the goal is cell (22, 26)
-    6.3 m further down the corridor (-x), and one articulated person stands at cell (52, 26)
+    (:mod:`canny_twin.scenes.hallway`): the robot starts near cell (85, 26), the goal is cell
+    (22, 26) 6.3 m further down the corridor (-x), and one articulated person stands at cell
+    (52, 26)
     (variants: two people, or one person next to a large obstacle, Fig. 5.13). Each person is a
-    simulated participant (:class:`~canny_twin.people.Participant`) with a preferred passing
+    simulated participant (:class:`~canny_twin.scenes.people.Participant`) with a preferred passing
     distance and side, a tolerance, a push strength and a reach; when the robot's course comes
     too close and the shell is within reach, they push it sideways with their hand through a
     real MuJoCo contact, and the robot yields as in the study: the executed velocity is the
@@ -77,7 +78,7 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
     - ``progress``: ``progress_weight`` times the metres gained towards the goal in the step;
     - ``discomfort``: minus ``discomfort_weight`` times the summed discomfort of the people
       under their hidden preference (metres the predicted passing distance falls short of the
-      preferred one, :func:`canny_twin.people.discomfort`) times dt;
+      preferred one, :func:`canny_twin.scenes.people.discomfort`) times dt;
     - ``push``: minus ``push_weight`` times the hands' force on the shell (N) times dt;
     plus ``reward_goal`` (``goal_reward``) on the step that reaches the goal.
 
@@ -98,7 +99,7 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
     - ``obstacle``: the narrowed corridor of Fig. 5.13 (bottom); one person only.
     - ``floor``: floor preset or :class:`Floor`; ``noise``: sensor noise model.
     - ``force_source``: ``"ft"`` (filtered F/T reading), ``"contact"`` (ground truth) or a filter
-      with ``update(ft, imu) -> (wrench, p)`` (:mod:`canny_twin.navigation`).
+      with ``update(ft, imu) -> (wrench, p)`` (:mod:`canny_twin.scenes.navigation`).
     - ``force_gain``: k of Eq. 5.7, s/kg.
     - ``start_offset``, ``goal_tolerance``: m.
     - ``progress_weight``, ``discomfort_weight``, ``push_weight``, ``goal_reward``.

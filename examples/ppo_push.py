@@ -37,7 +37,7 @@ class Args:
     env_id: str = "CannyPush-v0"
     """Gymnasium id of the environment"""
     participant: int = 0
-    """study participant (index into canny_twin.people.study_population())"""
+    """study participant (index into canny_twin.scenes.people.study_population())"""
     total_timesteps: int = 150_000
     """environment steps of training (50 per simulated second; about 5 min at ~500 steps/s)"""
     n_steps: int = 1024

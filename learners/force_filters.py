@@ -13,17 +13,17 @@ on the shell and the probability that a push is present:
 and the evaluation compensates it by comparing the output at k + delay with the truth at k
 (Sec. 3.5.2, :func:`advance`). The model-based and learned filters have ``delay == 0``.
 
-Conventions follow the dataset (``canny_twin.force_data``): ``ft`` is the tared F/T reading in
-the sensor frame (F_x, F_y, F_z in N, tau_x, tau_y, tau_z in N m), ``imu`` the base IMU (specific
+Conventions follow the dataset (``canny_twin.data.force_format``): ``ft`` is the tared F/T reading
+in the sensor frame (F_x, F_y, F_z in N, tau_x, tau_y, tau_z in N m), ``imu`` the base IMU (specific
 force in m/s^2, reading +g on z at rest, then angular rate in rad/s), the target is the
 ground-truth external wrench in the sensor frame. :func:`read_force_set` reads one HDF5 set
-through ``canny_twin.force_data.load`` when that module exists and with h5py otherwise.
+through the format's verified reader (``canny_twin.data.force_format.load``) when it has its
+manifest, and with h5py otherwise.
 """
 
 from __future__ import annotations
 
 import abc
-import importlib
 from collections.abc import Iterator
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -31,6 +31,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
+
+from canny_twin.data.force_format import load, manifest_path
 
 __all__ = [
     "CONTACT_FORCE_THRESHOLD",
@@ -283,22 +285,13 @@ def _to_force_set(source: object, name: str) -> ForceSet:
 def read_force_set(path: str | Path) -> ForceSet:
     """Read one set ``<dir>/<set>.h5`` into a :class:`ForceSet`.
 
-    Uses ``canny_twin.force_data.load`` when that module is installed and the set has its
-    manifest (load then checks size and format), otherwise reads the documented HDF5 datasets
-    with h5py (sets written by other tools, tests).
+    A set with its manifest is read through the format's verified reader
+    (:func:`canny_twin.data.force_format.load`: size, checksum and format are checked); a set
+    without one (written by other tools, tests) is read from the documented HDF5 datasets.
     """
     path = Path(path)
-    try:
-        force_data = importlib.import_module("canny_twin.force_data")
-    except ImportError:
-        force_data = None
-    if (
-        force_data is not None
-        and hasattr(force_data, "load")
-        and hasattr(force_data, "manifest_path")
-        and Path(force_data.manifest_path(path)).is_file()
-    ):
-        return _to_force_set(force_data.load(path), path.stem)
+    if manifest_path(path).is_file():
+        return _to_force_set(load(path), path.stem)
     import h5py
 
     try:

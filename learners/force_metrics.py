@@ -1,7 +1,7 @@
 """Evaluation metrics of thesis Sec. 3.5 (Eq. 3.32-3.34, Table 3.2), as small pure functions.
 
 Wrenches are (N, 6) arrays (F then tau, sensor frame); impact points come from the exact
-hexagonal shell (:func:`canny_twin.geometry.impact_points_hexagon`), angles are in degrees.
+hexagonal shell (:func:`canny_twin.robot.geometry.impact_points_hexagon`), angles are in degrees.
 The impact point distance e_r and the force angle e_angle are evaluated on the frames that have
 a ground-truth impact, a predicted |F| >= 5 N and a valid predicted impact point for *every*
 compared approach (Sec. 3.5.3, "for a fair comparison"): :func:`common_impact_frames` builds
@@ -15,7 +15,7 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from canny_twin.geometry import IMPACT_MIN_FORCE, impact_points_hexagon
+from canny_twin.robot.geometry import IMPACT_MIN_FORCE, impact_points_hexagon
 
 __all__ = [
     "common_impact_frames",

@@ -439,7 +439,7 @@ def record_step_responses(
 ) -> tuple[list[StepResponse], float, tuple[float, float, float]]:
     """Push the resting twin, hold, let go; record the F/T at 50 Hz (thesis Sec. 3.4.1).
 
-    ``make_twin`` builds a :class:`canny_twin.twin.CannyTwin` (noise on, as on the robot). The
+    ``make_twin`` builds a :class:`canny_twin.robot.twin.CannyTwin` (noise on, as on the robot). The
     push ramps up to avoid ringing, is held until the oscillation has decayed, and is released
     in one step. Returns the responses, the shell mass measured with the untared sensor at rest
     (m = -F_z / g) and the IMU-to-sensor lever arm of the twin.

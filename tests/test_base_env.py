@@ -29,10 +29,10 @@ from gymnasium import spaces
 from gymnasium.utils.env_checker import check_env
 from gymnasium.wrappers import TimeLimit
 
-from canny_twin import constants as C
 from canny_twin.dm_env_adapter import DmEnvAdapter, space_to_spec
 from canny_twin.envs import EnvRegistration, register_envs
 from canny_twin.envs.base import CannyEnv
+from canny_twin.robot import constants as C
 
 OBS_BOUND = 1e3  # finite observation bounds, far outside anything the twin reads
 EPISODE_STEPS = 8

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from canny_twin import cli, cli_args, reproduce
-from canny_twin.replay import read_entity_paths, read_time_points
+from canny_twin.replay.recorder import read_entity_paths, read_time_points
 
 
 def test_replay_command_writes_robot_plots_and_force_arrows(tmp_path):
@@ -206,7 +206,7 @@ def test_unknown_kind_and_unknown_option_exit_2(capsys):
 
 
 def test_generate_collision_passes_options_and_creates_its_folder(tmp_path, monkeypatch, capsys):
-    import canny_twin.collision_data as cd
+    import canny_twin.data.collision_data as cd
 
     calls = {}
 
@@ -249,7 +249,7 @@ def test_output_helpers_check_only_and_the_command_creates(tmp_path):
 
 
 def test_generate_collision_writes_a_small_dataset_end_to_end(tmp_path, capsys):
-    from canny_twin.collision_data import load_dataset
+    from canny_twin.data.collision_data import load_dataset
 
     out = tmp_path / "new" / "collision"
     argv = ["--out", str(out), "--examples", "9", "--splits", "test"]

@@ -13,8 +13,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from canny_twin import constants as C
-from canny_twin.collision_data import (
+from canny_twin.data.collision_data import (
     FORCE_THRESHOLD,
     CollisionConfig,
     drive_room,
@@ -27,7 +26,8 @@ from canny_twin.collision_data import (
     perceived_impact,
 )
 from canny_twin.envs import EnvRegistration, register_envs
-from canny_twin.rooms import small_room, table_room
+from canny_twin.robot import constants as C
+from canny_twin.scenes.rooms import small_room, table_room
 
 register_envs(
     [
@@ -90,7 +90,7 @@ def test_positives_lie_on_the_ground_truth_border() -> None:
     """The F/T-perceived impact point (line of action into the hexagon, averaged over 0.2 s)
     lands on the object border the robot touched; the force direction alone on the footprint
     circle misses it far more often."""
-    from canny_twin.mapping import ground_truth_map, room_grid
+    from canny_twin.scenes.mapping import ground_truth_map, room_grid
 
     room = table_room()
     grid = room_grid(room)
@@ -116,7 +116,7 @@ def test_removing_the_shell_inertia_halves_a_braking_reading(speed: float) -> No
     the tared reading shows the shell's inertia (about 14 N along the motion); removing m a
     with the IMU's acceleration leaves at most 60 % of it (the rest is the shell rocking on
     its mount, which the base's IMU does not see). The wrong sign would double it."""
-    from canny_twin.twin import CannyTwin
+    from canny_twin.robot.twin import CannyTwin
 
     twin = CannyTwin(seed=0)
     twin.reset(pose=(0.0, 0.0, 0.0))
@@ -141,7 +141,7 @@ def test_hexagon_radius_reaches_faces_and_corners() -> None:
 def test_contact_oracle_puts_positives_on_the_true_contact() -> None:
     """impact="contact" (a diagnostic oracle) stores MuJoCo's contact points: nearly all on
     the border that was hit, more than the perceived points."""
-    from canny_twin.mapping import ground_truth_map, room_grid
+    from canny_twin.scenes.mapping import ground_truth_map, room_grid
 
     room = table_room()
     grid = room_grid(room)
@@ -171,8 +171,8 @@ def test_near_misses_are_free_cells_just_short_of_what_was_hit() -> None:
     """With ``near_miss`` every positive of a run long enough comes with a free example that
     the robot's front point passed 5-10 cm before: in a ground-truth free cell and touching
     nothing; without it the data has none, and its bytes are what they were."""
-    from canny_twin.collision_data import KIND_NEAR_MISS
-    from canny_twin.mapping import ground_truth_map, room_grid
+    from canny_twin.data.collision_data import KIND_NEAR_MISS
+    from canny_twin.scenes.mapping import ground_truth_map, room_grid
 
     room = table_room()
     grid = room_grid(room)
@@ -209,7 +209,7 @@ def test_hexagon_points_lie_inside_the_footprint() -> None:
 
 
 def test_dataset_is_reproducible_resumable_and_checked(tmp_path: Path, monkeypatch) -> None:
-    import canny_twin.collision_data as cd
+    import canny_twin.data.collision_data as cd
 
     monkeypatch.setattr(cd, "generate_room", lambda seed: small_room(seed))
     config = CollisionConfig(examples=20, n_rooms=6, splits=("test",), map_poses=10)

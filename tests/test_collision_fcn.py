@@ -53,8 +53,8 @@ def test_diagonal_rotations_match_patches_on_a_room_map() -> None:
     map each cell's rotated-frame point stays within half a cell diagonal of the cell centre,
     and the outputs follow the patches of the same heading, not of the mirrored heading (a
     rotation-direction or half-cell mismatch would break either)."""
-    from canny_twin.mapping import occupancy_map
-    from canny_twin.rooms import generate_room
+    from canny_twin.scenes.mapping import occupancy_map
+    from canny_twin.scenes.rooms import generate_room
 
     occ = occupancy_map(generate_room(3), n_poses=20)
     torch.manual_seed(0)

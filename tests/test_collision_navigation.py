@@ -13,7 +13,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 
 import collision_maps as B  # noqa: E402
 
-from canny_twin.rooms import table_room  # noqa: E402
+from canny_twin.scenes.rooms import table_room  # noqa: E402
 
 
 def test_astar_goes_around_an_obstacle() -> None:

@@ -1,4 +1,4 @@
-"""The collision replay (canny_twin.collision_replay): room, laser rays, events and map layers."""
+"""The collision replay (canny_twin.replay.collision): room, laser rays, events and map layers."""
 
 from __future__ import annotations
 
@@ -6,10 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
-from canny_twin.collision_replay import write_collision_replay
-from canny_twin.mapping import ground_truth_map, occupancy_map, room_grid
-from canny_twin.replay import read_entity_paths
-from canny_twin.rooms import table_room
+from canny_twin.replay.collision import write_collision_replay
+from canny_twin.replay.recorder import read_entity_paths
+from canny_twin.scenes.mapping import ground_truth_map, occupancy_map, room_grid
+from canny_twin.scenes.rooms import table_room
 
 
 def test_replay_holds_rays_events_and_map_layers(tmp_path: Path) -> None:

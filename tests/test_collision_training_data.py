@@ -12,9 +12,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 
 import collision_maps as B  # noqa: E402
 
-from canny_twin.collision_data import CollisionDataset  # noqa: E402
+from canny_twin.data.collision_data import CollisionDataset  # noqa: E402
 from canny_twin.learners import collision_fcn as fcn  # noqa: E402
-from canny_twin.mapping import Grid, extract_patches  # noqa: E402
+from canny_twin.scenes.mapping import Grid, extract_patches  # noqa: E402
 
 
 def _dataset() -> CollisionDataset:

@@ -10,7 +10,7 @@ import h5py
 import numpy as np
 import pytest
 
-from canny_twin import force_data as fd
+from canny_twin.data import force_data as fd
 
 TINY = 300  # frames: a few presses
 

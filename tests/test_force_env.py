@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from canny_twin import constants as C
-from canny_twin import force_stick as fs
 from canny_twin.envs import EnvRegistration, register_envs
 from canny_twin.envs.force import CannyForceEnv, TeleopPolicy
-from canny_twin.geometry import impact_points_hexagon
-from canny_twin.sensors import SensorNoise
+from canny_twin.robot import constants as C
+from canny_twin.robot.geometry import impact_points_hexagon
+from canny_twin.robot.sensors import SensorNoise
+from canny_twin.scenes import force_stick as fs
 
 ENV_ID = "CannyForce-v0"
 register_envs(

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 from scipy.signal import freqz
 
-from canny_twin import constants as C
 from canny_twin.learners.force_filters import (
     ForceFilter,
     ForceSet,
@@ -33,9 +32,10 @@ from canny_twin.learners.kalman import (
     rk4_response,
 )
 from canny_twin.learners.lowpass import FIRLowpass, design_lowpass, grid_search_lowpass
-from canny_twin.mount import design_mount, shell_inertia
-from canny_twin.sensors import SensorNoise
-from canny_twin.twin import CannyTwin
+from canny_twin.robot import constants as C
+from canny_twin.robot.mount import design_mount, shell_inertia
+from canny_twin.robot.sensors import SensorNoise
+from canny_twin.robot.twin import CannyTwin
 
 FS = 50.0
 

@@ -1,4 +1,4 @@
-"""The force replay (canny_twin.force_replay): true and estimated arrows, wrench series, LEDs."""
+"""The force replay (canny_twin.replay.force): true and estimated arrows, wrench series, LEDs."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from canny_twin.force_replay import write_force_replay
 from canny_twin.learners.force_filters import Unfiltered
 from canny_twin.learners.lowpass import FIRLowpass
-from canny_twin.replay import read_entity_paths, read_time_points
+from canny_twin.replay.force import write_force_replay
+from canny_twin.replay.recorder import read_entity_paths, read_time_points
 
 
 def _filters() -> dict:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from canny_twin.constants import (
+from canny_twin.robot.constants import (
     SHELL_CIRCUMRADIUS,
     SHELL_CYLINDER_RADIUS,
     SHELL_INRADIUS,
@@ -21,7 +21,7 @@ from canny_twin.constants import (
     WHEEL_ROLLERS,
     WHEEL_WIDTH,
 )
-from canny_twin.geometry import (
+from canny_twin.robot.geometry import (
     IMPACT_MIN_FORCE,
     IMPACT_Z_MAX,
     IMPACT_Z_MIN,

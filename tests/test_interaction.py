@@ -5,35 +5,36 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from canny_twin import hallway as H
-from canny_twin import interaction as I
 from canny_twin.learners import grid_mdp
 from canny_twin.learners import maxent_irl as mi
-from canny_twin.people import Participant
+from canny_twin.scenes import hallway as H
+from canny_twin.scenes import passing
+from canny_twin.scenes.people import Participant
+from canny_twin.studies import social_navigation as social
 
 PERSON = Participant("t", 0.8, 1, 0.03, 25.0, 0.66)
 
 
 @pytest.fixture(scope="module")
-def pushed() -> tuple[I.HallwayScene, I.PassRecord]:
+def pushed() -> tuple[passing.HallwayScene, passing.PassRecord]:
     lay = H.layout()
-    scene = I.HallwayScene(lay, [PERSON])
+    scene = passing.HallwayScene(lay, [PERSON])
     start = H.cell_centre(H.CYCLE1_START_CELLS[1])  # 0.4 m left: towards the preferred side
-    return scene, I.run_pass(scene, np.stack([start, lay.goal_xy]))
+    return scene, passing.run_pass(scene, np.stack([start, lay.goal_xy]))
 
 
 def test_pushed_run_deviates_from_its_collision_course(pushed) -> None:
     scene, rec = pushed
     assert rec.reached and rec.pushes >= 1
     assert np.linalg.norm(rec.force, axis=1).max() > 5.0  # a real hand contact
-    assert I.min_dist(rec.xy, scene.layout.people_xy) > 0.55  # straight line: 0.4 m
+    assert social.min_dist(rec.xy, scene.layout.people_xy) > 0.55  # straight line: 0.4 m
     assert rec.xy[:, 1].max() > 0.05 + 0.55  # pushed to the left, the preferred side
 
 
 def test_grid_demonstration_is_8_connected_and_valid(pushed) -> None:
     scene, rec = pushed
     lay = scene.layout
-    cells = I.to_grid_path(rec.xy, free=scene.free, start=H.CYCLE1_START_CELLS[1],
+    cells = passing.to_grid_path(rec.xy, free=scene.free, start=H.CYCLE1_START_CELLS[1],
                            goal=lay.goal_cell)  # fmt: skip
     steps = np.abs(np.diff(cells, axis=0))
     assert steps.max() == 1 and (steps.sum(axis=1) >= 1).all()
@@ -45,7 +46,7 @@ def test_grid_demonstration_is_8_connected_and_valid(pushed) -> None:
 def test_grid_path_fills_jumps_and_leaves_walls() -> None:
     free = H.hallway_grid(H.layout())
     xy = np.array([[1.9, 0.05], [0.0, 5.0], [-4.4, 0.05]])  # a jump through the wall
-    cells = I.to_grid_path(xy, free=free, start=(85, 26), goal=(22, 26))
+    cells = passing.to_grid_path(xy, free=free, start=(85, 26), goal=(22, 26))
     assert np.abs(np.diff(cells, axis=0)).max() == 1
     assert free[cells[:, 0], cells[:, 1]].all()
 
@@ -63,18 +64,18 @@ def test_hallway_grid_matches_the_study_costmap_band() -> None:
 
 def test_obstacle_avoidance_path_passes_close() -> None:
     lay = H.layout()
-    cells = I.obstacle_avoidance_path(lay, H.hallway_grid(lay))
-    d = I.min_dist(H.cell_centre(cells), lay.people_xy)
-    assert I.PERSON_INFLATION <= d < I.PERSON_INFLATION + 0.15
+    cells = social.obstacle_avoidance_path(lay, H.hallway_grid(lay))
+    d = social.min_dist(H.cell_centre(cells), lay.people_xy)
+    assert social.PERSON_INFLATION <= d < social.PERSON_INFLATION + 0.15
 
 
 def test_ground_truth_force_source_still_reaches_the_goal(pushed) -> None:
     scene, _ = pushed
     lay = scene.layout
     start = H.cell_centre(H.CYCLE1_START_CELLS[1])
-    rec = I.run_pass(scene, np.stack([start, lay.goal_xy]), force_source="contact")
+    rec = passing.run_pass(scene, np.stack([start, lay.goal_xy]), force_source="contact")
     assert rec.reached and rec.pushes >= 1
-    assert I.min_dist(rec.xy, lay.people_xy) > 0.55
+    assert social.min_dist(rec.xy, lay.people_xy) > 0.55
     up = scene.twin.data.xmat[scene.twin.ids.base_body].reshape(3, 3)[2, 2]
     assert up > 0.95  # still upright
 
@@ -92,7 +93,7 @@ def test_reset_into_a_person_or_wall_raises(pushed) -> None:
 def test_scene_with_a_person_at_the_origin_settles_cleanly() -> None:
     # the twin settles its rest state at the origin: people there must not be in the way
     lay = H.HallwayLayout(people_cells=(tuple(H.world_to_cell([0.0, 0.0])),))
-    scene = I.HallwayScene(lay, [PERSON])
+    scene = passing.HallwayScene(lay, [PERSON])
     scene.reset(lay.start_xy)
     assert scene.twin.data.xmat[scene.twin.ids.base_body][8] > 0.999
     assert np.abs(scene.twin.data.qvel).max() < 0.5

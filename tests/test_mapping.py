@@ -1,11 +1,11 @@
-"""Occupancy and ground-truth collision maps (canny_twin.mapping, thesis Sec. 4.4.1)."""
+"""Occupancy and ground-truth collision maps (canny_twin.scenes.mapping, thesis Sec. 4.4.1)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from canny_twin.mapping import (
+from canny_twin.scenes.mapping import (
     FREE,
     OCCUPIED,
     UNKNOWN,
@@ -18,7 +18,7 @@ from canny_twin.mapping import (
     ternary_map,
     validate_map,
 )
-from canny_twin.rooms import small_room, table_room
+from canny_twin.scenes.rooms import small_room, table_room
 
 
 def test_same_room_same_map_bytes() -> None:

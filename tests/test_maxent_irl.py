@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from canny_twin import passing_demos as pdm
+from canny_twin.data import passing_demos as pdm
 from canny_twin.learners import grid_mdp
 from canny_twin.learners import maxent_irl as mi
 

@@ -8,16 +8,16 @@ import mujoco
 import numpy as np
 import pytest
 
-from canny_twin import constants as C
-from canny_twin.floors import FLOORS, tile_tops
-from canny_twin.model import (
+from canny_twin.robot import constants as C
+from canny_twin.robot.floors import FLOORS, tile_tops
+from canny_twin.robot.model import (
     ASSETS_DIR,
     TILE_CONTACT_BIT,
     Handles,
     build_model,
     wheel_traction_limit,
 )
-from canny_twin.mount import design_mount, shell_inertia
+from canny_twin.robot.mount import design_mount, shell_inertia
 
 
 @pytest.fixture(scope="module")

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from canny_twin import hallway as H
-from canny_twin import navigation as N
-from canny_twin.interaction import HallwayScene, run_pass
-from canny_twin.people import Participant
+from canny_twin.scenes import hallway as H
+from canny_twin.scenes import navigation as N
+from canny_twin.scenes.passing import HallwayScene, run_pass
+from canny_twin.scenes.people import Participant
 
 PATH = np.array([[2.0, 0.0], [-4.0, 0.0]])
 

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from canny_twin import hallway as H
-from canny_twin import people as P
-from canny_twin.interaction import HallwayScene
+from canny_twin.scenes import hallway as H
+from canny_twin.scenes import people as P
+from canny_twin.scenes.passing import HallwayScene
 
 PUSHER = P.Participant("t", 0.8, 1, 0.03, 25.0, 0.66)
 

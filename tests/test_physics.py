@@ -8,22 +8,22 @@ import mujoco
 import numpy as np
 import pytest
 
-from canny_twin import constants as C
-from canny_twin.demo import KNOWN_PUSH_FORCE, KNOWN_PUSHES, face_point, hold_known_push
-from canny_twin.floors import FLOORS, Floor
-from canny_twin.geometry import (
+from canny_twin.replay.demo import KNOWN_PUSH_FORCE, KNOWN_PUSHES, face_point, hold_known_push
+from canny_twin.robot import constants as C
+from canny_twin.robot.floors import FLOORS, Floor
+from canny_twin.robot.geometry import (
     hexagon_cylinder_discrepancy,
     impact_point_cylinder,
     impact_point_hexagon,
 )
-from canny_twin.kinematics import (
+from canny_twin.robot.kinematics import (
     limit_twist,
     twist_to_wheel_speeds,
     wheel_speeds_to_twist,
 )
-from canny_twin.model import Box, total_robot_mass
-from canny_twin.sensors import SensorNoise, laser_directions, laser_scan, led_colors
-from canny_twin.twin import CannyTwin
+from canny_twin.robot.model import Box, total_robot_mass
+from canny_twin.robot.sensors import SensorNoise, laser_directions, laser_scan, led_colors
+from canny_twin.robot.twin import CannyTwin
 
 WEIGHT = C.SHELL_MASS * C.GRAVITY
 

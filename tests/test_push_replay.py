@@ -4,18 +4,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from canny_twin import hallway as H
-from canny_twin import interaction as I
 from canny_twin.learners import grid_mdp
 from canny_twin.learners import maxent_irl as mi
-from canny_twin.people import Participant
-from canny_twin.push_replay import write_push_replay
-from canny_twin.replay import read_entity_paths
+from canny_twin.replay.push import write_push_replay
+from canny_twin.replay.recorder import read_entity_paths
+from canny_twin.scenes import hallway as H
+from canny_twin.scenes.people import Participant
+from canny_twin.studies import social_navigation as social
 
 PERSON = Participant("t", 0.8, 1, 0.03, 25.0, 0.66)
 
 
-def _result() -> I.ParticipantResult:
+def _result() -> social.ParticipantResult:
     """A participant result without the (slow) cycles: straight demos, the published start."""
     lay = H.layout()
     free = H.hallway_grid(lay)
@@ -28,14 +28,14 @@ def _result() -> I.ParticipantResult:
     straight = np.array(
         [(i, lay.start_cell[1]) for i in range(lay.start_cell[0], lay.goal_cell[0] - 1, -1)]
     )
-    return I.ParticipantResult(
+    return social.ParticipantResult(
         participant=PERSON,
         demos1=samples[:2],
         demos2=samples[1:],
         theta1=None,  # the replay then drives learned_paths[0]: straight at the person
         theta2=theta,
         learned_paths=[straight, *samples],
-        learned_mode=I.most_likely_path(sol.policy, start=lay.start_cell, goal=lay.goal_cell),
+        learned_mode=social.most_likely_path(sol.policy, start=lay.start_cell, goal=lay.goal_cell),
         preferred_xy=np.stack([lay.start_xy, lay.goal_xy]),
     )
 

@@ -1,4 +1,4 @@
-"""Tests for `canny_twin.replay`: headless .rrd recording of any MuJoCo model."""
+"""Tests for `canny_twin.replay.recorder`: headless .rrd recording of any MuJoCo model."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from canny_twin.replay import ReplayRecorder, read_entity_paths, read_time_points
+from canny_twin.replay.recorder import ReplayRecorder, read_entity_paths, read_time_points
 
 MJCF = """
 <mujoco model="replay_test">

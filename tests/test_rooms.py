@@ -1,4 +1,4 @@
-"""Procedural rooms (canny_twin.rooms): reproducible, split as the thesis, furnished to spec."""
+"""Procedural rooms (canny_twin.scenes.rooms): reproducible, split as the thesis, furnished."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from canny_twin import constants as C
-from canny_twin.rooms import CATEGORIES, N_ROOMS, generate_room, split_seeds, table_room
+from canny_twin.robot import constants as C
+from canny_twin.scenes.rooms import CATEGORIES, N_ROOMS, generate_room, split_seeds, table_room
 
 
 def test_same_seed_gives_the_same_room() -> None:

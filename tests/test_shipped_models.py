@@ -7,7 +7,7 @@ import shutil
 
 import pytest
 
-from canny_twin import shipped
+from canny_twin.data import shipped
 from canny_twin.provenance import PACKAGES, sha256
 
 NAMES = shipped.names()

@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 import torch
 
-from canny_twin import constants as C
 from canny_twin.learners.force_filters import ForceSet
 from canny_twin.learners.force_metrics import e_force
 from canny_twin.learners.tdnn import (
@@ -18,6 +17,7 @@ from canny_twin.learners.tdnn import (
     train_tdnn,
     windows,
 )
+from canny_twin.robot import constants as C
 
 
 def _synthetic(n: int, seed: int) -> ForceSet:

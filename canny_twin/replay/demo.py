@@ -15,12 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from canny_twin import constants as C
-from canny_twin.floors import Floor
-from canny_twin.geometry import impact_point_hexagon
-from canny_twin.replay import ReplayRecorder
-from canny_twin.sensors import led_colors
-from canny_twin.twin import CannyTwin
+from canny_twin.replay.recorder import ReplayRecorder
+from canny_twin.robot import constants as C
+from canny_twin.robot.floors import Floor
+from canny_twin.robot.geometry import impact_point_hexagon
+from canny_twin.robot.sensors import led_colors
+from canny_twin.robot.twin import CannyTwin
 
 ARROW_SCALE = 0.01  # m of arrow per N
 

@@ -17,12 +17,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from canny_twin import constants as C
-from canny_twin.floors import Floor, get_floor, heightmap, tile_tops
+from canny_twin.robot import constants as C
+from canny_twin.robot.floors import Floor, get_floor, heightmap, tile_tops
 
-ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets"
+ASSETS_DIR = Path(__file__).resolve().parents[2] / "assets"  # the repository's assets/
 if not (ASSETS_DIR / C.ROBOT_XML).exists():  # installed wheel: assets are package data
-    ASSETS_DIR = Path(__file__).resolve().parent / "assets"
+    ASSETS_DIR = Path(__file__).resolve().parents[1] / "assets"
 
 WHEEL_FLOOR_PAIRS = ("wheel_0_floor", "wheel_1_floor", "wheel_2_floor")  # in scene.xml
 BUMPER_FLOOR_PAIRS = tuple(f"bumper_{i}_floor" for i in range(6))  # in scene.xml

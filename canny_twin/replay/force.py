@@ -3,14 +3,14 @@
 :func:`write_force_replay` drives the robot with the built-in teleoperator while the force stick
 presses the shell, feeds every 50 Hz F/T and IMU sample to each filter through its streaming
 ``update`` (exactly as on the robot), and records as a ``.rrd`` file
-(:class:`canny_twin.replay.ReplayRecorder`):
+(:class:`canny_twin.replay.recorder.ReplayRecorder`):
 
 * the robot, the floor and the stick moving;
 * the true force as an arrow ending at its true impact point (from the stick's contact), and
   each filter's estimate as an arrow ending at the impact point it implies (the exact hexagon,
-  Eq. 3.1-3.4, :func:`canny_twin.geometry.impact_point_hexagon`), drawn while the filter reports
-  a contact (``p >= 0.5``) and the point is valid;
-* the LED ring showing the shown filter's estimate (:func:`canny_twin.sensors.led_colors`), as
+  Eq. 3.1-3.4, :func:`canny_twin.robot.geometry.impact_point_hexagon`), drawn while the filter
+  reports a contact (``p >= 0.5``) and the point is valid;
+* the LED ring showing the shown filter's estimate (:func:`canny_twin.robot.sensors.led_colors`), as
   the robot's own LEDs show what it perceives;
 * the raw F/T reading, every filter's output and the truth as time series, one plot per wrench
   component, plus each filter's contact probability against the true contact.
@@ -34,8 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from canny_twin.geometry import impact_point_hexagon
-from canny_twin.sensors import led_colors
+from canny_twin.robot.geometry import impact_point_hexagon
+from canny_twin.robot.sensors import led_colors
 
 ARROW_SCALE = 0.01  # m of arrow per N
 COMPONENTS = ("Fx", "Fy", "Fz", "tx", "ty", "tz")
@@ -92,7 +92,7 @@ def write_force_replay(
     teleoperator and press schedule).
     """
     from canny_twin.envs.force import CannyForceEnv, TeleopPolicy
-    from canny_twin.replay import ReplayRecorder
+    from canny_twin.replay.recorder import ReplayRecorder
 
     if not filters:
         raise ValueError("write_force_replay needs at least one filter")

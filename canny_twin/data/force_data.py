@@ -1,6 +1,6 @@
 """Force datasets of thesis Table 3.1 from CannyForce-v0: generation, format, loading.
 
-``python -m canny_twin.force_data --out data/force`` (``canny-twin generate force``) writes the
+``python -m canny_twin.data.force_data --out data/force`` (``canny-twin generate force``) writes the
 six sets of Table 3.1 with the thesis' sizes: vinyl-motion train/validation/test, vinyl-rest,
 stone-motion and carpet-motion. Each set is recorded in episodes of 30 to 60 s, each from a new
 reset of the environment, while :class:`~canny_twin.envs.force.TeleopPolicy` drives (or the
@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import hashlib
 import json
 import math
 import multiprocessing as mp
@@ -56,7 +55,6 @@ from typing import Any
 
 import numpy as np
 
-from canny_twin import constants as C
 from canny_twin.cli_args import (
     make_folder,
     name_list,
@@ -65,26 +63,22 @@ from canny_twin.cli_args import (
     positive_float,
     positive_int,
 )
-from canny_twin.floors import Floor, get_floor
-from canny_twin.force_stick import PressConfig
+from canny_twin.data.force_format import (  # noqa: F401 (load, ForceDataset: read through here too)
+    FIELDS,
+    FORMAT,
+    ForceDataset,
+    load,
+    manifest_path,
+    sha256,
+)
+from canny_twin.robot import constants as C
+from canny_twin.robot.floors import Floor, get_floor
+from canny_twin.scenes.force_stick import PressConfig
 
-FORMAT = "canny-force-v1"
 RATE_HZ = round(C.CONTROL_HZ)
 EPISODE_FRAMES = (1500, 3000)  # 30 to 60 s
 MAX_DISCARDS = 20  # tipped episodes redrawn per set before giving up
 SEQUENCE_GAP = 10  # frames without contact that separate two impact sequences (0.2 s)
-
-# name -> (shape after N, dtype) of every dataset of the format
-FIELDS: dict[str, tuple[tuple[int, ...], str]] = {
-    "ft": ((6,), "float32"),
-    "imu": ((6,), "float32"),
-    "wrench": ((6,), "float32"),
-    "contact": ((), "uint8"),
-    "impact_point": ((3,), "float32"),
-    "twist": ((3,), "float32"),
-    "command": ((3,), "float32"),
-    "episode": ((), "int32"),
-}
 
 
 @dataclass(frozen=True)
@@ -205,127 +199,6 @@ def _episode_seeds(
         np.random.default_rng(length_ss).integers(EPISODE_FRAMES[0], EPISODE_FRAMES[1] + 1)
     )
     return int(env_ss.generate_state(1, np.uint32)[0]), teleop_ss, frames
-
-
-# --- loading -------------------------------------------------------------------------------------
-@dataclass
-class ForceDataset:
-    """One force dataset in memory: the arrays of the format and the file's attributes."""
-
-    ft: np.ndarray
-    imu: np.ndarray
-    wrench: np.ndarray
-    contact: np.ndarray
-    impact_point: np.ndarray
-    twist: np.ndarray
-    command: np.ndarray
-    episode: np.ndarray
-    attrs: dict[str, Any]
-    manifest: dict[str, Any] | None = None
-
-    @property
-    def frames(self) -> int:
-        """Number of 50 Hz frames."""
-        return len(self.ft)
-
-    def episode_slices(self) -> list[slice]:
-        """The rows of each continuous recording, in order."""
-        if not len(self.episode):
-            return []
-        starts = np.flatnonzero(np.diff(self.episode)) + 1
-        bounds = [0, *starts.tolist(), len(self.episode)]
-        return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
-
-
-def manifest_path(path: str | os.PathLike) -> Path:
-    """The manifest next to a dataset file: ``<set>.json``."""
-    return Path(path).with_suffix(".json")
-
-
-def sha256(path: str | os.PathLike) -> str:
-    """Hex sha256 of a file."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-def load(path: str | os.PathLike, *, verify: bool = True) -> ForceDataset:
-    """Read and validate a force dataset.
-
-    Raises ``FileNotFoundError`` naming the missing file (the ``.h5``, or with ``verify`` its
-    manifest), and ``ValueError`` saying what is wrong for a truncated or corrupt file, a wrong
-    format, a missing or mis-shaped dataset, or (``verify``) a size or checksum that differs
-    from the manifest.
-    """
-    import h5py
-
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"force dataset {path} does not exist")
-    manifest = None
-    if verify:
-        mpath = manifest_path(path)
-        if not mpath.is_file():
-            raise FileNotFoundError(
-                f"manifest {mpath} of {path} does not exist (an interrupted generation writes "
-                "the manifest last: regenerate the set, or load(..., verify=False))"
-            )
-        try:
-            manifest = json.loads(mpath.read_text())
-        except (OSError, ValueError) as err:
-            raise ValueError(f"manifest {mpath} is not valid JSON: {err}") from err
-        size = path.stat().st_size
-        if size != manifest.get("bytes"):
-            raise ValueError(
-                f"{path} is {size} bytes but its manifest says {manifest.get('bytes')}: the file "
-                "is truncated or was changed after generation"
-            )
-    try:
-        f = h5py.File(path, "r")
-    except OSError as err:
-        raise ValueError(
-            f"{path} is not a readable HDF5 file (truncated or corrupt): {err}"
-        ) from err
-    with f:
-        attrs = {k: _plain(v) for k, v in f.attrs.items()}
-        if attrs.get("format") != FORMAT:
-            raise ValueError(f"{path} has format {attrs.get('format')!r}, expected {FORMAT!r}")
-        n = attrs.get("frames")
-        arrays: dict[str, np.ndarray] = {}
-        for name, (shape, dtype) in FIELDS.items():
-            if name not in f:
-                raise ValueError(f"{path} lacks the dataset {name!r}")
-            ds = f[name]
-            if ds.shape != (n, *shape) or ds.dtype != np.dtype(dtype):
-                raise ValueError(
-                    f"{path}: dataset {name!r} is {ds.dtype}{ds.shape}, expected "
-                    f"{dtype}{(n, *shape)} for {n} frames"
-                )
-            try:
-                arrays[name] = ds[()]
-            except OSError as err:
-                raise ValueError(
-                    f"{path}: dataset {name!r} cannot be read (corrupt): {err}"
-                ) from err
-    if manifest is not None:
-        digest = sha256(path)
-        if digest != manifest.get("sha256"):
-            raise ValueError(
-                f"{path}: sha256 {digest} does not match its manifest ({manifest.get('sha256')}): "
-                "the file is corrupt or was changed after generation"
-            )
-    return ForceDataset(**arrays, attrs=attrs, manifest=manifest)
-
-
-def _plain(value: Any) -> Any:
-    """An HDF5 attribute as a plain Python value."""
-    if isinstance(value, bytes):
-        return value.decode()
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
 
 
 # --- generation ----------------------------------------------------------------------------------
@@ -465,9 +338,9 @@ def _versions() -> dict[str, str]:
 
 
 def _configuration(spec: ForceSet, floor: Floor) -> dict[str, Any]:
-    from canny_twin import force_stick as fs
     from canny_twin.envs import force as fenv
-    from canny_twin.sensors import SensorNoise
+    from canny_twin.robot.sensors import SensorNoise
+    from canny_twin.scenes import force_stick as fs
 
     return {
         "set": spec.name,

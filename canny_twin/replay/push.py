@@ -1,9 +1,9 @@
 """A rerun replay of one simulated participant in the study's hallway (thesis chapter 5).
 
 :func:`write_push_replay` records the participant's interaction with the twin as a ``.rrd``
-file (:class:`canny_twin.replay.ReplayRecorder`): the hallway, the robot and the articulated
-person moving, the hands' push forces as arrows at their contact points, and as static map
-layers on the floor plane the demonstrated paths (cycles 1 and 2), paths sampled from the
+file (:class:`canny_twin.replay.recorder.ReplayRecorder`): the hallway, the robot and the
+articulated person moving, the hands' push forces as arrows at their contact points, and as static
+map layers on the floor plane the demonstrated paths (cycles 1 and 2), paths sampled from the
 learned policy and its most likely path, the person's own preferred path, and the learned state
 reward and propagated policy (state visitation) as point clouds coloured by value.
 
@@ -27,11 +27,13 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from canny_twin import hallway as H
-from canny_twin import interaction as I
 from canny_twin.learners import grid_mdp
 from canny_twin.learners import maxent_irl as mi
-from canny_twin.people import Participant, get_participant
+from canny_twin.scenes import hallway as H
+from canny_twin.scenes import passing
+from canny_twin.scenes.navigation import ForceSource
+from canny_twin.scenes.people import Participant, get_participant
+from canny_twin.studies import social_navigation as social
 
 ARROW_SCALE = 0.01  # m of arrow per N of push force
 LAYER_HEIGHTS = {"reward": 0.005, "policy": 0.01, "paths": 0.02}  # m above the floor
@@ -52,7 +54,7 @@ def _strip(xy: np.ndarray, z: float) -> np.ndarray:
     return np.c_[xy, np.full(len(xy), z)]
 
 
-def contact_points(scene: I.HallwayScene) -> tuple[np.ndarray, np.ndarray]:
+def contact_points(scene: passing.HallwayScene) -> tuple[np.ndarray, np.ndarray]:
     """World positions (N, 3) and forces on the shell (N, 3) of all hand-shell contacts now."""
     model, data = scene.model, scene.twin.data
     shell = scene.twin.ids.shell_geom
@@ -78,25 +80,25 @@ def write_push_replay(
     *,
     participant: str | int | Participant | None = 0,
     seed: int = 0,
-    result: I.ParticipantResult | None = None,
-    force_source: I.ForceSource = "ft",
+    result: social.ParticipantResult | None = None,
+    force_source: ForceSource = "ft",
     max_time: float = 40.0,
 ) -> Path:
     """Record ``participant``'s cycle-2 pushed run with the learned layers to ``path`` (.rrd).
 
-    ``result`` is the participant's :func:`~canny_twin.interaction.run_participant` outcome
-    (computed here with ``seed`` when omitted); the replayed run drives the first path sampled
-    from the cycle-1 policy, as cycle 2 does, for at most ``max_time`` seconds.
+    ``result`` is the participant's :func:`~canny_twin.studies.social_navigation.run_participant`
+    outcome (computed here with ``seed`` when omitted); the replayed run drives the first path
+    sampled from the cycle-1 policy, as cycle 2 does, for at most ``max_time`` seconds.
     """
     import rerun as rr
 
-    from canny_twin.replay import ReplayRecorder
+    from canny_twin.replay.recorder import ReplayRecorder
 
     person = get_participant(participant if result is None else result.participant)
     lay = H.layout("one_person")
-    scene = I.HallwayScene(lay, [person])
+    scene = passing.HallwayScene(lay, [person])
     if result is None:
-        result = I.run_participant(person, seed=seed, scene=scene, force_source=force_source)
+        result = social.run_participant(person, seed=seed, scene=scene, force_source=force_source)
     people = np.array(lay.people_cells)
     theta = result.theta2 if result.theta2 is not None else np.array(mi.PUBLISHED_INIT)
     sol = mi.solve_policy(
@@ -111,9 +113,9 @@ def write_push_replay(
             goal=lay.goal_cell,
             rng=np.random.default_rng(seed),
         )
-        route = I.grid_to_world_path(cells)
+        route = passing.grid_to_world_path(cells)
     elif result.learned_paths:
-        route = I.grid_to_world_path(result.learned_paths[0])
+        route = passing.grid_to_world_path(result.learned_paths[0])
     else:
         route = np.stack([lay.start_xy, lay.goal_xy])
 
@@ -145,18 +147,18 @@ def write_push_replay(
                         rr.LineStrips3D([_strip(H.cell_centre(cells), z)],
                                         colors=[(40, 220, 40, 255)]), static=True)  # fmt: skip
         if result.learned_paths:
-            strips = [_strip(I.grid_to_world_path(c), z) for c in result.learned_paths]
+            strips = [_strip(passing.grid_to_world_path(c), z) for c in result.learned_paths]
             log.log("world/paths/learned", rr.LineStrips3D(strips, colors=[(0, 190, 255, 160)]),
                     static=True)  # fmt: skip
         if result.learned_mode is not None:
-            mode = _strip(I.grid_to_world_path(result.learned_mode), z)
+            mode = _strip(passing.grid_to_world_path(result.learned_mode), z)
             log.log("world/paths/learned_mode", rr.LineStrips3D([mode], colors=[(0, 90, 255, 255)],
                     radii=0.015), static=True)  # fmt: skip
         if result.preferred_xy is not None:
             log.log("world/paths/preferred", rr.LineStrips3D([_strip(result.preferred_xy, z)],
                     colors=[(255, 140, 0, 255)]), static=True)  # fmt: skip
 
-        def on_step(sc: I.HallwayScene, hand: np.ndarray) -> None:
+        def on_step(sc: passing.HallwayScene, hand: np.ndarray) -> None:
             pose = sc.twin.base_pose()
             trail.append(np.r_[pose[:2], z])
             pts, forces = contact_points(sc)
@@ -172,5 +174,7 @@ def write_push_replay(
                 points={"robot_trail": np.array(trail[::5] + [trail[-1]])},
             )
 
-        I.run_pass(scene, route, force_source=force_source, max_time=max_time, on_step=on_step)
+        passing.run_pass(
+            scene, route, force_source=force_source, max_time=max_time, on_step=on_step
+        )
     return path

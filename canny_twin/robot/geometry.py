@@ -25,7 +25,7 @@ import numpy as np
 import trimesh
 from numpy.typing import ArrayLike, NDArray
 
-from canny_twin.constants import (
+from canny_twin.robot.constants import (
     SENSOR_HEIGHT,
     SHELL_BOTTOM,
     SHELL_CIRCUMRADIUS,

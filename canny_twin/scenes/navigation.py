@@ -32,8 +32,8 @@ from typing import Any
 
 import numpy as np
 
-from canny_twin import constants as C
-from canny_twin.kinematics import world_to_body
+from canny_twin.robot import constants as C
+from canny_twin.robot.kinematics import world_to_body
 
 NAV_SPEED = 0.4  # m/s along the path (Sec. 5.5.3)
 MAX_LATERAL = 0.2  # m/s, |v_n,y| limit (Sec. 5.5.3)

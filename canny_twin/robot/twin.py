@@ -17,11 +17,11 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from canny_twin import constants as C
-from canny_twin.floors import Floor, get_floor
-from canny_twin.kinematics import limit_twist_floats, quat_yaw, twist_floats, world_to_body
-from canny_twin.model import Box, Handles, build_model
-from canny_twin.sensors import SensorNoise, ft_from_sensordata
+from canny_twin.robot import constants as C
+from canny_twin.robot.floors import Floor, get_floor
+from canny_twin.robot.kinematics import limit_twist_floats, quat_yaw, twist_floats, world_to_body
+from canny_twin.robot.model import Box, Handles, build_model
+from canny_twin.robot.sensors import SensorNoise, ft_from_sensordata
 
 # After the first reset the twin settles SETTLE_TIME at the origin (the wheels find the valleys
 # between their rollers, the 5 Hz rocking decays below 0.01 %) and caches that rest state; later

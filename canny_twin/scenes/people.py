@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from canny_twin import constants as C
+from canny_twin.robot import constants as C
 
 # --- body (metres, kg) --------------------------------------------------------------------------
 LEG_HEIGHT = 0.9

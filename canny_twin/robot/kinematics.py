@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from canny_twin import constants as C
+from canny_twin.robot import constants as C
 
 
 def wheel_matrix(

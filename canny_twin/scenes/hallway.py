@@ -27,8 +27,8 @@ from dataclasses import dataclass, field, replace
 import mujoco
 import numpy as np
 
-from canny_twin.floors import Floor
-from canny_twin.model import Box, build_spec
+from canny_twin.robot.floors import Floor
+from canny_twin.robot.model import Box, build_spec
 
 Cell = tuple[int, int]
 
@@ -161,8 +161,8 @@ def build_hallway_spec(
     floor: str | Floor = "vinyl",
 ) -> mujoco.MjSpec:
     """The hallway as an MjSpec: Canny's scene, the walls, obstacles and one articulated person
-    per people cell (:func:`canny_twin.people.add_person`)."""
-    from canny_twin.people import add_person
+    per people cell (:func:`canny_twin.scenes.people.add_person`)."""
+    from canny_twin.scenes.people import add_person
 
     spec = build_spec(floor=floor, obstacles=(*lay.walls(), *lay.obstacles))
     for k, xy in enumerate(lay.people_xy):

@@ -22,7 +22,7 @@ import numpy as np
 
 ENV_VAR = "CANNY_PASSING_DEMOS"
 CYCLES = ("passing_1", "passing_2")
-_REPO_ROOT = Path(__file__).resolve().parents[1]
+_REPO_ROOT = Path(__file__).resolve().parents[2]
 _DEFAULT = _REPO_ROOT.parent / "shared" / "data" / "passing-demos" / "passing_demos.json"
 
 

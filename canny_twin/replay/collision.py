@@ -1,9 +1,9 @@
 """A rerun replay of collision-event collection in a furnished room (thesis chapter 4).
 
 :func:`write_collision_replay` records drive runs of the twin in one room as a ``.rrd`` file
-(:class:`canny_twin.replay.ReplayRecorder`): the room's furniture and the robot moving, the
+(:class:`canny_twin.replay.recorder.ReplayRecorder`): the room's furniture and the robot moving, the
 planar laser's rays, the collision events as they are collected (the F/T-perceived impacts and
-the free examples every second, :mod:`canny_twin.collision_data`), and as static layers on the
+the free examples every second, :mod:`canny_twin.data.collision_data`), and as static layers on the
 floor plane the ternary occupancy map, the ground-truth collision map and the collision map the
 dilated FCN predicts from the occupancy map.
 
@@ -28,14 +28,15 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-from canny_twin import constants as C
-from canny_twin.collision_data import (
+from canny_twin.data.collision_data import (
     FORCE_THRESHOLD,
     CollisionConfig,
     free_points,
     stop_and_perceive,
 )
-from canny_twin.mapping import (
+from canny_twin.robot import constants as C
+from canny_twin.robot.sensors import laser_directions, laser_scan
+from canny_twin.scenes.mapping import (
     UNKNOWN,
     Grid,
     ground_truth_map,
@@ -44,8 +45,7 @@ from canny_twin.mapping import (
     room_grid,
     sample_free_poses,
 )
-from canny_twin.rooms import Room, generate_room
-from canny_twin.sensors import laser_directions, laser_scan
+from canny_twin.scenes.rooms import Room, generate_room
 
 LAYER_HEIGHTS = {"occupancy": 0.002, "ground_truth": 0.004, "predicted": 0.006}  # m
 EVENT_HEIGHT = 0.01  # m above the floor
@@ -123,9 +123,9 @@ def write_collision_replay(
     ends when the tared |F| exceeds ``force_threshold`` (a positive example at the perceived
     impact point, the reading averaged while stopped) or after ``max_run`` s; free examples
     every second (front point and a point inside the footprint), as
-    :func:`canny_twin.collision_data.drive_room` collects them.
+    :func:`canny_twin.data.collision_data.drive_room` collects them.
     """
-    from canny_twin.replay import ReplayRecorder
+    from canny_twin.replay.recorder import ReplayRecorder
 
     room = generate_room(room_seed) if room is None else room
     grid = room_grid(room)

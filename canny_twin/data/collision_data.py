@@ -16,11 +16,11 @@ into the obstacle along the perceived force, as the public code turns the sensor
 into a map pose (``rotate_impact``, flipped by pi) (label 1), and every second
 of free motion the front point and a random point inside the hexagonal footprint (label 0).
 Patches are cut from the stored maps when training
-(:func:`canny_twin.mapping.extract_patches`), so a dataset is small.
+(:func:`canny_twin.scenes.mapping.extract_patches`), so a dataset is small.
 
 File format (HDF5, ``format = "canny-collisions/1"``)::
 
-    /examples/room        int16 (N,)   room seed (canny_twin.rooms.generate_room)
+    /examples/room        int16 (N,)   room seed (canny_twin.scenes.rooms.generate_room)
     /examples/pose        float32 (N, 3)  example point x, y (m, room frame), heading (rad)
     /examples/label       uint8 (N,)   1 perceived collision, 0 free
     /examples/kind        uint8 (N,)   0 front point (free), 1 inside point (free), 2 impact,
@@ -56,9 +56,9 @@ import h5py
 import mujoco
 import numpy as np
 
-from canny_twin import constants as C
-from canny_twin.geometry import impact_point_hexagon
-from canny_twin.mapping import (
+from canny_twin.robot import constants as C
+from canny_twin.robot.geometry import impact_point_hexagon
+from canny_twin.scenes.mapping import (
     Grid,
     front_point,
     ground_truth_map,
@@ -67,10 +67,16 @@ from canny_twin.mapping import (
     room_grid,
     sample_free_poses,
 )
-from canny_twin.rooms import N_ROOMS, Room, generate_room, split_seeds
+from canny_twin.scenes.rooms import (
+    FORCE_THRESHOLD,
+    N_ROOMS,
+    Room,
+    RoomContact,
+    generate_room,
+    split_seeds,
+)
 
 FORMAT = "canny-collisions/1"
-FORCE_THRESHOLD = 50.0  # N, tared |F|: driving at 0.4 m/s on vinyl stays below 30 N, impacts > 70
 KIND_FRONT, KIND_INSIDE, KIND_IMPACT, KIND_NEAR_MISS = 0, 1, 2, 3
 IMPACT_MODES = ("hexagon", "circle", "front", "contact")
 HEADING_MODES = ("impact", "robot")
@@ -232,8 +238,8 @@ def perceived_impact(
     :attr:`CollisionConfig.heading`).
 
     ``"hexagon"``: where the reading's line of action enters the shell (the impact point the
-    robot perceives, :func:`canny_twin.geometry.impact_point_hexagon`), in the world through the
-    sensor's pose; where the line misses the side (a bottom entry, a noisy reading) the edge of
+    robot perceives, :func:`canny_twin.robot.geometry.impact_point_hexagon`), in the world through
+    the sensor's pose; where the line misses the side (a bottom entry, a noisy reading) the edge of
     the hexagonal footprint in the horizontal force's direction (the circle through its corners
     would put the point up to 3.7 cm beyond a face, inside what was hit).
     """
@@ -270,8 +276,8 @@ def external_wrench(ft: np.ndarray, imu_acc: np.ndarray) -> np.ndarray:
 
 
 def stop_and_perceive(twin, reading, config: CollisionConfig) -> np.ndarray:
-    """After a threshold crossing with ``reading`` (a :class:`~canny_twin.twin.Reading`): stop,
-    average the F/T and IMU readings over ``config.impact_window`` while the impact rings,
+    """After a threshold crossing with ``reading`` (a :class:`~canny_twin.robot.twin.Reading`):
+    stop, average the F/T and IMU readings over ``config.impact_window`` while the impact rings,
     remove the shell's inertia (``config.inertia``) and return the perceived impact point
     (x, y, heading) of ``config.impact`` and ``config.heading`` (not ``"front"``)."""
     window = round(config.impact_window / twin.control_dt)
@@ -320,32 +326,6 @@ def free_points(pose: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray,
         [pose[0] + c * inside[0] - s * inside[1], pose[1] + s * inside[0] + c * inside[1], pose[2]]
     )
     return front_point(pose), point
-
-
-class RoomContact:
-    """Ground-truth contact between the robot's and the room's geoms (QA, navigation counts):
-    ``(touching, the first contact's x, y)``. Room geoms carry collision bit 1; the floor
-    (contype 0) and stone tiles (bit 2, wheels only) are not the room."""
-
-    def __init__(self, model: mujoco.MjModel, robot_bodies: Sequence[int]) -> None:
-        robot = np.isin(model.geom_bodyid, np.asarray(robot_bodies))
-        self.room = ~robot & ((model.geom_contype & 1) > 0)
-
-    def __call__(self, data: mujoco.MjData) -> tuple[bool, np.ndarray | None]:
-        for i in range(data.ncon):
-            c = data.contact[i]
-            if self.room[c.geom1] != self.room[c.geom2]:
-                return True, c.pos[:2].copy()
-        return False, None
-
-    def pose(self, data: mujoco.MjData) -> np.ndarray | None:
-        """The first contact's (x, y, heading of its normal from the robot into the room)."""
-        for i in range(data.ncon):
-            c = data.contact[i]
-            if self.room[c.geom1] != self.room[c.geom2]:
-                n = c.frame[:2] * (1.0 if self.room[c.geom2] else -1.0)  # frame: geom1 -> 2
-                return np.array([c.pos[0], c.pos[1], math.atan2(n[1], n[0])])
-        return None
 
 
 def _restart(twin, state: np.ndarray | None, pose: np.ndarray) -> None:
@@ -655,8 +635,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         output_folder,
         positive_int,
     )
-    from canny_twin.floors import FLOORS
-    from canny_twin.rooms import SPLIT_SIZES
+    from canny_twin.robot.floors import FLOORS
+    from canny_twin.scenes.rooms import SPLIT_SIZES
 
     default = CollisionConfig()
     parser = argparse.ArgumentParser(

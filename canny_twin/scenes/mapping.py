@@ -14,7 +14,7 @@ world y and columns along world x, cell (r, c) covering
   from the free space to mark the borders as in collision; cells inside objects or outside the
   room stay unlabelled. Here a cell is an object cell when its column, over the heights the robot
   occupies (chassis 0.03-0.21 m, shell 0.30-1.30 m), intersects a part of the
-  :class:`~canny_twin.rooms.Room` description; labels are 1 (border: an object cell next to
+  :class:`~canny_twin.scenes.rooms.Room` description; labels are 1 (border: an object cell next to
   free space), 0 (free) and -1 (unlabelled).
 * :func:`extract_patches`: n x n patches centred on map poses and rotated to their heading, the
   input of the collision network (Sec. 4.3.1); cells outside the map read unknown.
@@ -29,9 +29,9 @@ import mujoco
 import numpy as np
 from scipy import ndimage
 
-from canny_twin import constants as C
-from canny_twin.rooms import Part, Room
-from canny_twin.sensors import LASER_GEOM_GROUPS, laser_directions
+from canny_twin.robot import constants as C
+from canny_twin.robot.sensors import LASER_GEOM_GROUPS, laser_directions
+from canny_twin.scenes.rooms import Part, Room
 
 RESOLUTION = 0.05  # m per cell (thesis Sec. 4.4.2)
 MARGIN = 0.325  # m of map beyond the wall faces: wall faces fall mid-cell, as laser hits on them do

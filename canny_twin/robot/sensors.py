@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from canny_twin import constants as C
+from canny_twin.robot import constants as C
 
 
 @dataclass(frozen=True)

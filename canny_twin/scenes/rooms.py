@@ -9,7 +9,7 @@ counters whose tops overhang a recessed base, bed frames on posts, plant foliage
 office-chair star bases below the scan plane; plus walls and clutter that it does see.
 
 Everything is described by plain dataclasses (:class:`Part`, :class:`Furniture`, :class:`Room`),
-so the ground-truth collision map (:mod:`canny_twin.mapping`) is computed from the very
+so the ground-truth collision map (:mod:`canny_twin.scenes.mapping`) is computed from the very
 description that :meth:`Room.build_spec` turns into MuJoCo geoms. A room is a pure function of
 its seed: the same seed gives the same room, on any machine.
 """
@@ -23,11 +23,11 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from canny_twin import constants as C
-from canny_twin.floors import Floor
-from canny_twin.model import build_spec
-from canny_twin.sensors import SensorNoise
-from canny_twin.twin import CannyTwin
+from canny_twin.robot import constants as C
+from canny_twin.robot.floors import Floor
+from canny_twin.robot.model import build_spec
+from canny_twin.robot.sensors import SensorNoise
+from canny_twin.robot.twin import CannyTwin
 
 CATEGORIES = ("office", "kitchen", "bedroom", "living_room", "bathroom")
 N_ROOMS = 52  # thesis: 59 SceneNet rooms less 7 unusable
@@ -37,6 +37,8 @@ WALL_HEIGHT = 2.0
 CLEARANCE = 0.55  # free gap kept between free-standing pieces, m (the robot is 0.55 m across)
 FURNITURE_RGBA = (0.62, 0.47, 0.32, 1.0)
 WALL_RGBA = (0.85, 0.85, 0.8, 1.0)
+#: Tared F/T force magnitude that counts as a perceived collision with a room, N.
+FORCE_THRESHOLD = 50.0  # N, tared |F|: driving at 0.4 m/s on vinyl stays below 30 N, impacts > 70
 
 
 @dataclass(frozen=True)
@@ -593,3 +595,29 @@ def table_room(*, top_height: float = 0.72) -> Room:
     local = [_box(0.0, 0.0, top_height - 0.03, top_height, 0.6, 0.4), *_legs(0.6, 0.4, 0.69)]
     table_piece = Furniture("table", _transform(local, 1.5, 1.5, 0.0))
     return Room(-1, "office", 3.0, 3.0, (_walls(3.0, 3.0), table_piece))
+
+
+class RoomContact:
+    """Ground-truth contact between the robot's and the room's geoms (QA, navigation counts):
+    ``(touching, the first contact's x, y)``. Room geoms carry collision bit 1; the floor
+    (contype 0) and stone tiles (bit 2, wheels only) are not the room."""
+
+    def __init__(self, model: mujoco.MjModel, robot_bodies: Sequence[int]) -> None:
+        robot = np.isin(model.geom_bodyid, np.asarray(robot_bodies))
+        self.room = ~robot & ((model.geom_contype & 1) > 0)
+
+    def __call__(self, data: mujoco.MjData) -> tuple[bool, np.ndarray | None]:
+        for i in range(data.ncon):
+            c = data.contact[i]
+            if self.room[c.geom1] != self.room[c.geom2]:
+                return True, c.pos[:2].copy()
+        return False, None
+
+    def pose(self, data: mujoco.MjData) -> np.ndarray | None:
+        """The first contact's (x, y, heading of its normal from the robot into the room)."""
+        for i in range(data.ncon):
+            c = data.contact[i]
+            if self.room[c.geom1] != self.room[c.geom2]:
+                n = c.frame[:2] * (1.0 if self.room[c.geom2] else -1.0)  # frame: geom1 -> 2
+                return np.array([c.pos[0], c.pos[1], math.atan2(n[1], n[0])])
+        return None

@@ -38,8 +38,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from canny_twin import constants as C
-from canny_twin.model import total_robot_mass
+from canny_twin.robot import constants as C
+from canny_twin.robot.model import total_robot_mass
 
 # --- names and physical numbers --------------------------------------------------------------
 STICK_BODY = "force_stick"

@@ -1,0 +1,249 @@
+"""Force-feedback passing runs in the hallway (thesis Sec. 5.4.1, 5.5.3): the scene and the
+recorded runs that the interaction cycles learn from.
+
+* :class:`HallwayScene`: the compiled hallway (walls, obstacle, people), the twin and one
+  :class:`~canny_twin.scenes.people.Person` per people cell.
+* :func:`run_pass`: the path follower (v_n) plus the pushes (v_c = k F, Eq. 5.6-5.7) from start
+  to goal; returns the recorded trajectory with the people's positions and the pushes.
+* :func:`to_grid_path`: a recorded trajectory as an 8-connected cell path on the hallway grid
+  (cells ``(i along x, j along y)`` as in ``canny_twin.data.passing_demos``).
+* :func:`grid_to_world_path`: a cell path as the smoothed world path the follower drives.
+
+The interaction cycles with IRL are a study: :mod:`canny_twin.studies.social_navigation`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from canny_twin.robot import constants as C
+from canny_twin.robot.floors import Floor
+from canny_twin.robot.sensors import SensorNoise
+from canny_twin.robot.twin import CannyTwin
+from canny_twin.scenes import hallway as H
+from canny_twin.scenes.navigation import ForceFeedback, ForceSource, PathFollower, navigation_twist
+from canny_twin.scenes.people import Participant, Person
+
+ROBOT_YAW = math.pi  # the robot faces its direction of travel, -x
+#: Radius (m) around a person's centre that their resting body and arms occupy: the hanging hands
+#: reach 0.125 m forward at 0.21 m beside the torso's axis, plus the hand's radius.
+PERSON_FOOTPRINT = 0.33
+LIFT = 50.0  # m: how far people and obstacles are lifted while the twin settles
+
+
+class HallwayScene:
+    """A hallway variant with its people, compiled once and reused for many runs."""
+
+    def __init__(
+        self,
+        lay: H.HallwayLayout,
+        participants: Sequence[Participant],
+        *,
+        floor: str | Floor = "vinyl",
+        noise: SensorNoise | None = None,
+        seed: int | None = 0,
+    ) -> None:
+        if len(participants) != len(lay.people_cells):
+            raise ValueError(
+                f"{len(lay.people_cells)} people cells but {len(participants)} participants"
+            )
+        self.layout = lay
+        self.model = H.build_hallway_spec(lay, floor=floor).compile()
+        # The twin settles its cached rest state once, at the origin, when it is built: lift the
+        # people and the obstacles out of the way meanwhile, so that a scene with someone or
+        # something standing there cannot start from an overlap (deep contacts blow up).
+        lifted_bodies = [b for b in range(self.model.nbody)
+                         if self.model.body_parentid[b] == 0 and b > 0
+                         and mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_BODY, b)
+                         and mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_BODY, b)
+                         .startswith("person")]  # fmt: skip
+        box_names = {b.name for b in (*lay.walls(), *lay.obstacles)}
+        lifted_geoms = [
+            g
+            for g in range(self.model.ngeom)
+            if mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, g) in box_names
+        ]
+        self.model.body_pos[lifted_bodies, 2] += LIFT
+        self.model.geom_pos[lifted_geoms, 2] += LIFT
+        try:
+            self.twin = CannyTwin(model=self.model, floor=floor, noise=noise, seed=seed)
+        finally:
+            self.model.body_pos[lifted_bodies, 2] -= LIFT
+            self.model.geom_pos[lifted_geoms, 2] -= LIFT
+        self.free = H.hallway_grid(lay)
+        self.people = [
+            Person(
+                self.model,
+                index=k,
+                participant=p,
+                start_xy=lay.start_xy,
+                goal_xy=lay.goal_xy,
+                shell_geom=self.twin.ids.shell_geom,
+            )
+            for k, p in enumerate(participants)
+        ]
+
+    def spawn_clearance(self, xy: np.ndarray) -> float:
+        """Free space (m) between the shell at ``xy`` and the nearest wall, obstacle or resting
+        person (their :data:`PERSON_FOOTPRINT`); negative where they would overlap."""
+        xy = np.asarray(xy, float)
+        lay = self.layout
+        gaps = [
+            xy[0] - lay.wall_x[0], lay.wall_x[1] - xy[0], xy[1] - lay.wall_y[0],
+            lay.wall_y[1] - xy[1],
+        ]  # fmt: skip
+        for box in lay.obstacles:
+            dx = max(abs(xy[0] - box.pos[0]) - box.size[0], 0.0)
+            dy = max(abs(xy[1] - box.pos[1]) - box.size[1], 0.0)
+            gaps.append(math.hypot(dx, dy))
+        gaps = [g - C.SHELL_CIRCUMRADIUS for g in gaps]
+        for p in lay.people_xy:
+            gaps.append(float(np.linalg.norm(xy - p)) - C.SHELL_CIRCUMRADIUS - PERSON_FOOTPRINT)
+        return float(min(gaps))
+
+    def reset(self, xy: np.ndarray, *, yaw: float = ROBOT_YAW) -> None:
+        """Robot at rest at ``xy``, people with arms down and no pushes counted.
+
+        Raises ``ValueError`` where the shell would overlap a wall, an obstacle or a person's
+        resting body and arms (:meth:`spawn_clearance` < 0): started inside another body the
+        contact solver shoots the robot away or tips it over."""
+        clearance = self.spawn_clearance(xy)
+        if clearance < 0.0:
+            raise ValueError(
+                f"cannot place the robot at {np.round(xy, 3).tolist()}: its shell would overlap "
+                f"a wall, obstacle or person by {-clearance:.3f} m"
+            )
+        self.twin.reset(pose=(float(xy[0]), float(xy[1]), yaw))
+        for person in self.people:
+            person.reset()
+            person.rest(self.twin.data)
+
+    def people_act(self) -> None:
+        """Every person decides and sets their arm servos (before the twin steps)."""
+        xy = self.twin.base_pose()[:2]
+        for person in self.people:
+            person.act(self.twin.data, xy, dt=self.twin.control_dt)
+
+    def observe(self) -> np.ndarray:
+        """After a step: each person's contact (pushes counted); total hand force, world (3,)."""
+        total = np.zeros(3)
+        for person in self.people:
+            total += person.observe_contact(self.model, self.twin.data).force
+        return total
+
+
+@dataclass(frozen=True)
+class PassRecord:
+    """One passing run."""
+
+    xy: np.ndarray  # (T, 2) robot positions at 50 Hz
+    force: np.ndarray  # (T, 2) planar hand force on the shell, world, N
+    people_xy: np.ndarray  # (P, 2)
+    pushes: int  # separate pushes of all people
+    reached: bool
+    duration_s: float
+    discomfort: float  # time integral of the first person's discomfort, m s
+
+
+def run_pass(
+    scene: HallwayScene,
+    path_xy: np.ndarray,
+    *,
+    force_source: ForceSource = "ft",
+    max_time: float = 40.0,
+    pushes_enabled: bool = True,
+    on_step: Callable[[HallwayScene, np.ndarray], None] | None = None,
+) -> PassRecord:
+    """Drive ``path_xy`` from its first point with the path follower and the people's pushes
+    (v_r = v_n + k F, Eq. 5.6-5.7) until the goal or ``max_time``; ``on_step(scene, hand)``
+    is called after every control step (e.g. to record a replay)."""
+    follower = PathFollower(path_xy)
+    feedback = ForceFeedback(source=force_source)
+    scene.reset(follower.path[0])
+    twin = scene.twin
+    xs, fs = [], []
+    discomfort = 0.0
+    reached = False
+    hand = np.zeros(3)  # the hands' force after the previous step (what "contact" reads)
+    for _ in range(round(max_time / twin.control_dt)):
+        pose = twin.base_pose()
+        if follower.at_goal(pose[:2]):
+            reached = True
+            break
+        if pushes_enabled:
+            scene.people_act()
+        v = follower.velocity(pose[:2])
+        v = v + feedback.velocity(feedback.force(twin, hand))
+        twin.step(navigation_twist(v, yaw=pose[2], yaw_ref=ROBOT_YAW))
+        hand = scene.observe()
+        if on_step is not None:
+            on_step(scene, hand)
+        xs.append(twin.base_pose()[:2])
+        fs.append(hand[:2])
+        if scene.people:
+            discomfort += scene.people[0].event.discomfort_m * twin.control_dt
+    return PassRecord(
+        xy=np.array(xs),
+        force=np.array(fs),
+        people_xy=scene.layout.people_xy,
+        pushes=sum(p.pushes for p in scene.people),
+        reached=reached,
+        duration_s=len(xs) * twin.control_dt,
+        discomfort=discomfort,
+    )
+
+
+# --- grid demonstrations -------------------------------------------------------------------------
+def _line_cells(a: np.ndarray, b: np.ndarray) -> list[tuple[int, int]]:
+    """8-connected cells from a (exclusive) to b (inclusive): diagonal steps first."""
+    out = []
+    i, j = int(a[0]), int(a[1])
+    while (i, j) != (int(b[0]), int(b[1])):
+        i += int(np.sign(b[0] - i))
+        j += int(np.sign(b[1] - j))
+        out.append((i, j))
+    return out
+
+
+def to_grid_path(xy: np.ndarray, *, free: np.ndarray, start: H.Cell, goal: H.Cell) -> np.ndarray:
+    """An 8-connected cell path (L, 2) from ``start`` to ``goal`` through the cells a recorded
+    trajectory visits: positions outside the free cells move to the nearest free cell, cell
+    jumps are filled with 8-connected steps, loops are cut, and the goal ends the path."""
+    from scipy import ndimage
+
+    cells = H.world_to_cell(np.asarray(xy, float))
+    cells[:, 0] = np.clip(cells[:, 0], 0, free.shape[0] - 1)
+    cells[:, 1] = np.clip(cells[:, 1], 0, free.shape[1] - 1)
+    _, (ni, nj) = ndimage.distance_transform_edt(~free, return_indices=True)
+    cells = np.stack([ni[cells[:, 0], cells[:, 1]], nj[cells[:, 0], cells[:, 1]]], axis=1)
+    path: list[tuple[int, int]] = [tuple(start)]
+    for c in [*map(tuple, cells), tuple(goal)]:
+        if c != path[-1]:
+            path.extend(_line_cells(np.array(path[-1]), np.array(c)))
+    # cut loops (a cell visited twice: keep the path up to its first visit, then continue)
+    seen: dict[tuple[int, int], int] = {}
+    out: list[tuple[int, int]] = []
+    for c in path:
+        if c in seen:
+            del out[seen[c] + 1 :]
+            seen = {cell: k for k, cell in enumerate(out)}
+            continue
+        seen[c] = len(out)
+        out.append(c)
+    goal_at = out.index(tuple(goal))
+    return np.array(out[: goal_at + 1], dtype=np.int64)
+
+
+def grid_to_world_path(cells: np.ndarray) -> np.ndarray:
+    """Cell centres of a grid path, lightly smoothed (3-cell moving average) for the follower."""
+    xy = H.cell_centre(cells)
+    if len(xy) < 3:
+        return xy
+    smooth = xy.copy()
+    smooth[1:-1] = (xy[:-2] + xy[1:-1] + xy[2:]) / 3.0
+    return smooth
