@@ -191,7 +191,7 @@ def ship(res: dict, manifest: dict, trained: dict[str, Path], recipe: str, comma
     for arch, path in trained.items():
         name = B.SHIPPED[(recipe, arch)]
         shipped.publish(name, path, kind="collision_fcn", command=command, data=data,
-                        figures=figures,
+                        figures=figures, trained_with=res.get("provenance"),
                         description=f"{labels[arch]}, {EXAMPLES:,} examples, 10 epochs, "
                         f"{recipe} recipe")  # fmt: skip
         print(f"shipped {name}")

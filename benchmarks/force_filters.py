@@ -376,7 +376,8 @@ def ship(res: dict, checkpoint: Path, args: Args) -> None:
             "seed": args.seed, "scale": args.scale, "frames": res["frames"]}  # fmt: skip
     figures = {k: v for k, v in res.items() if k.startswith(("e_F.", "invalid_impact_pct."))}
     figures["targets"] = res["targets"]
-    common = {"command": SHIP_COMMAND, "data": data, "figures": figures}
+    common = {"command": SHIP_COMMAND, "data": data, "figures": figures,
+              "trained_with": res.get("provenance")}  # fmt: skip
     shipped.publish(SHIPPED["nn"], checkpoint, kind="tdnn", **common,
                     description="TDNN force filter, n = 10 with the IMU (Sec. 3.4.2), "
                     f"{res['tdnn_train_s']:.0f} s training")  # fmt: skip

@@ -95,9 +95,12 @@ def publish(
     data: dict[str, Any],
     figures: dict[str, Any],
     root: Path = MODELS_DIR,
+    trained_with: dict[str, Any] | None = None,
 ) -> Path:
     """Copy ``source`` to ``<root>/<name><suffix>`` and write its manifest; returns the manifest
-    path. The copy goes through a temporary name, and the manifest is written last."""
+    path. The copy goes through a temporary name, and the manifest is written last.
+    ``trained_with``: the provenance of the training run (default: this process's, right for a
+    model published by the run that trained it)."""
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     target = root / f"{name}{Path(source).suffix}"
@@ -115,7 +118,7 @@ def publish(
         "data": data,
         "figures": figures,
         "created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        **provenance(),
+        **(provenance() if trained_with is None else trained_with),
     }
     path = manifest_path(name, root)
     tmp = path.with_name(path.name + ".tmp")
