@@ -1,7 +1,7 @@
 """The trained models the full runs produce, shipped in ``models/`` with a manifest each.
 
 ``models/<name>.<ext>`` is the model file (a weights-only torch checkpoint, or JSON parameters of
-a classical filter) and ``models/<name>.json`` its manifest::
+a classical filter) and ``models/<name>.manifest.json`` its manifest::
 
     {"name": ..., "file": "<name>.pt", "sha256": ..., "bytes": ...,
      "kind": "tdnn" | "collision_fcn" | "kalman" | "lowpass",
@@ -34,8 +34,11 @@ class ShippedModelError(ValueError):
     """A shipped model is missing, or its file does not match its manifest."""
 
 
+MANIFEST_SUFFIX = ".manifest.json"
+
+
 def manifest_path(name: str, root: Path = MODELS_DIR) -> Path:
-    return Path(root) / f"{name}.json"
+    return Path(root) / f"{name}{MANIFEST_SUFFIX}"
 
 
 def manifest(name: str, root: Path = MODELS_DIR) -> dict[str, Any]:
@@ -57,7 +60,9 @@ def manifest(name: str, root: Path = MODELS_DIR) -> dict[str, Any]:
 
 def names(root: Path = MODELS_DIR) -> list[str]:
     """Names of the shipped models (one per manifest)."""
-    return sorted(p.stem for p in Path(root).glob("*.json"))
+    return sorted(
+        p.name.removesuffix(MANIFEST_SUFFIX) for p in Path(root).glob(f"*{MANIFEST_SUFFIX}")
+    )
 
 
 def verified_file(name: str, root: Path = MODELS_DIR) -> Path:
