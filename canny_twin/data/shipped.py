@@ -1,7 +1,7 @@
 """The trained models the full runs produce, shipped in ``models/`` with a manifest each.
 
 ``models/<name>.<ext>`` is the model file (a weights-only torch checkpoint, or JSON parameters of
-a classical filter) and ``models/<name>.json`` its manifest::
+a classical filter) and ``models/<name>.manifest.json`` its manifest::
 
     {"name": ..., "file": "<name>.pt", "sha256": ..., "bytes": ...,
      "kind": "tdnn" | "collision_fcn" | "kalman" | "lowpass",
@@ -34,8 +34,11 @@ class ShippedModelError(ValueError):
     """A shipped model is missing, or its file does not match its manifest."""
 
 
+MANIFEST_SUFFIX = ".manifest.json"
+
+
 def manifest_path(name: str, root: Path = MODELS_DIR) -> Path:
-    return Path(root) / f"{name}.json"
+    return Path(root) / f"{name}{MANIFEST_SUFFIX}"
 
 
 def manifest(name: str, root: Path = MODELS_DIR) -> dict[str, Any]:
@@ -57,7 +60,9 @@ def manifest(name: str, root: Path = MODELS_DIR) -> dict[str, Any]:
 
 def names(root: Path = MODELS_DIR) -> list[str]:
     """Names of the shipped models (one per manifest)."""
-    return sorted(p.stem for p in Path(root).glob("*.json"))
+    return sorted(
+        p.name.removesuffix(MANIFEST_SUFFIX) for p in Path(root).glob(f"*{MANIFEST_SUFFIX}")
+    )
 
 
 def verified_file(name: str, root: Path = MODELS_DIR) -> Path:
@@ -95,9 +100,12 @@ def publish(
     data: dict[str, Any],
     figures: dict[str, Any],
     root: Path = MODELS_DIR,
+    trained_with: dict[str, Any] | None = None,
 ) -> Path:
     """Copy ``source`` to ``<root>/<name><suffix>`` and write its manifest; returns the manifest
-    path. The copy goes through a temporary name, and the manifest is written last."""
+    path. The copy goes through a temporary name, and the manifest is written last.
+    ``trained_with``: the provenance of the training run (default: this process's, right for a
+    model published by the run that trained it)."""
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     target = root / f"{name}{Path(source).suffix}"
@@ -115,7 +123,7 @@ def publish(
         "data": data,
         "figures": figures,
         "created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        **provenance(),
+        **(provenance() if trained_with is None else trained_with),
     }
     path = manifest_path(name, root)
     tmp = path.with_name(path.name + ".tmp")
