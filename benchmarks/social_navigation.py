@@ -257,7 +257,7 @@ def run_twin(*, data: Path | None, quick: bool, seed: int, out: Path) -> dict:
     from canny_twin.scenes import hallway as H
     from canny_twin.scenes import passing
     from canny_twin.scenes import people as P
-    from canny_twin.studies import social_navigation as social
+    from canny_twin.studies import interaction as social
 
     t0 = time.perf_counter()
     population = P.study_population()[: 4 if quick else None]
@@ -482,7 +482,7 @@ def run_ppo(*, data: Path | None, quick: bool, seed: int, out: Path) -> dict:
     from canny_twin.scenes import hallway as H
     from canny_twin.scenes import navigation as N
     from canny_twin.scenes import passing
-    from canny_twin.studies import social_navigation as social
+    from canny_twin.studies import interaction as social
 
     register_envs([EnvRegistration("CannyPush-v0", "canny_twin.envs.push:CannyPushEnv",
                                    max_episode_steps=2000)])  # fmt: skip

@@ -5,7 +5,7 @@ canny_twin.force_data`` and the like keep working for one release: a finder on `
 (installed by ``import canny_twin``) answers each old path in :data:`MOVED` with the module at
 its new path (the same module object, so monkeypatching and ``isinstance`` hold) and emits a
 ``DeprecationWarning`` naming the new path. ``canny_twin.interaction`` was split into the scene
-(:mod:`canny_twin.scenes.passing`) and the study (:mod:`canny_twin.studies.social_navigation`);
+(:mod:`canny_twin.scenes.passing`) and the study (:mod:`canny_twin.studies.interaction`);
 its alias holds the public names of both. ``canny_twin.replay`` is now the replay package; its
 old names (``ReplayRecorder``, ...) are forwarded by :func:`forward_attributes`.
 
@@ -40,7 +40,7 @@ MOVED: dict[str, tuple[str, ...]] = {
     "canny_twin.force_replay": ("canny_twin.replay.force",),
     "canny_twin.collision_replay": ("canny_twin.replay.collision",),
     "canny_twin.push_replay": ("canny_twin.replay.push",),
-    "canny_twin.interaction": ("canny_twin.scenes.passing", "canny_twin.studies.social_navigation"),
+    "canny_twin.interaction": ("canny_twin.scenes.passing", "canny_twin.studies.interaction"),
 }
 
 

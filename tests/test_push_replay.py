@@ -10,7 +10,7 @@ from canny_twin.replay.push import write_push_replay
 from canny_twin.replay.recorder import read_entity_paths
 from canny_twin.scenes import hallway as H
 from canny_twin.scenes.people import Participant
-from canny_twin.studies import social_navigation as social
+from canny_twin.studies import interaction as social
 
 PERSON = Participant("t", 0.8, 1, 0.03, 25.0, 0.66)
 

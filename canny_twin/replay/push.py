@@ -33,7 +33,7 @@ from canny_twin.scenes import hallway as H
 from canny_twin.scenes import passing
 from canny_twin.scenes.navigation import ForceSource
 from canny_twin.scenes.people import Participant, get_participant
-from canny_twin.studies import social_navigation as social
+from canny_twin.studies import interaction as social
 
 ARROW_SCALE = 0.01  # m of arrow per N of push force
 LAYER_HEIGHTS = {"reward": 0.005, "policy": 0.01, "paths": 0.02}  # m above the floor
@@ -86,7 +86,7 @@ def write_push_replay(
 ) -> Path:
     """Record ``participant``'s cycle-2 pushed run with the learned layers to ``path`` (.rrd).
 
-    ``result`` is the participant's :func:`~canny_twin.studies.social_navigation.run_participant`
+    ``result`` is the participant's :func:`~canny_twin.studies.interaction.run_participant`
     outcome (computed here with ``seed`` when omitted); the replayed run drives the first path
     sampled from the cycle-1 policy, as cycle 2 does, for at most ``max_time`` seconds.
     """

@@ -9,7 +9,7 @@ recorded runs that the interaction cycles learn from.
   (cells ``(i along x, j along y)`` as in ``canny_twin.data.passing_demos``).
 * :func:`grid_to_world_path`: a cell path as the smoothed world path the follower drives.
 
-The interaction cycles with IRL are a study: :mod:`canny_twin.studies.social_navigation`.
+The interaction cycles with IRL are a study: :mod:`canny_twin.studies.interaction`.
 """
 
 from __future__ import annotations
