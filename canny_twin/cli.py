@@ -63,9 +63,21 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
-GENERATORS = {  # dataset kind -> module with main(argv)
-    "force": "canny_twin.data.force_data",
-    "collision": "canny_twin.data.collision_data",
+def _generate_force(argv: list[str]) -> int | None:
+    from canny_twin.data import force_data
+
+    return force_data.main(argv)
+
+
+def _generate_collision(argv: list[str]) -> int | None:
+    from canny_twin.data import collision_data
+
+    return collision_data.main(argv)
+
+
+GENERATORS = {  # dataset kind -> its generator's main(argv), imported when called
+    "force": _generate_force,
+    "collision": _generate_collision,
 }
 GENERATOR_HELP = {
     "force": "the force datasets of thesis Table 3.1 (HDF5 + JSON manifest per set)",
@@ -74,9 +86,7 @@ GENERATOR_HELP = {
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
-    import importlib
-
-    return int(importlib.import_module(GENERATORS[args.kind]).main(args.rest) or 0)
+    return int(GENERATORS[args.kind](args.rest) or 0)
 
 
 def build_parser() -> argparse.ArgumentParser:

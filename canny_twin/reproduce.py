@@ -16,40 +16,19 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import importlib.util
 import json
 import math
 import os
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from types import ModuleType
 
 from canny_twin.provenance import REPO, provenance, version_drift
-
-BENCHMARKS = REPO / "benchmarks"
 
 SHIPPED = "shipped model, fresh test data"
 QUICK = "quick run"
 MACHINE = "this machine"
-
-
-def _benchmark(name: str) -> ModuleType:
-    """Import ``benchmarks/<name>.py`` (benchmarks are scripts, not an installed package)."""
-    path = BENCHMARKS / f"{name}.py"
-    if not path.exists():
-        raise FileNotFoundError(
-            f"{path} not found: `canny-twin reproduce` runs from a source checkout "
-            "(git clone, then the README's first command)"
-        )
-    spec = importlib.util.spec_from_file_location(f"canny_benchmark_{name}", path)
-    module = importlib.util.module_from_spec(spec)
-    assert spec.loader is not None
-    sys.modules[spec.name] = module  # dataclasses resolve annotations through sys.modules
-    spec.loader.exec_module(module)
-    return module
 
 
 # --- What a stage returns -----------------------------------------------------------------------
@@ -188,8 +167,9 @@ def stage_demo(args: argparse.Namespace, log: Progress) -> StageResult:
 
 def stage_sim_speed(args: argparse.Namespace, log: Progress) -> StageResult:
     """The simulation-speed benchmark (issue 2's two speed targets)."""
-    bench = _benchmark("sim_speed")
-    res = bench.main(["--out", str(_results(args))] + ([] if args.full else ["--quick"]))
+    from canny_twin.studies import sim_speed
+
+    res = sim_speed.main(["--out", str(_results(args))] + ([] if args.full else ["--quick"]))
     basis = f"{MACHINE}{'' if args.full else ', quick timing'}"
     out = StageResult(files=[_results(args) / "sim_speed.png"])
     steps, frac = res["mj_steps_per_s_contact"], res["control_loop_fraction_of_raw"]
@@ -284,17 +264,18 @@ def _force_findings(res: dict, basis: str, prefix: str) -> list[Finding]:
 def stage_force(args: argparse.Namespace, log: Progress) -> StageResult:
     """Chapter 3: the shipped filters on a fresh full-size suite; the quick pipeline."""
     from canny_twin.data import shipped
+    from canny_twin.replay.force import write_force_replay
+    from canny_twin.studies import force_filters
 
-    bench = _benchmark("force_filters")
     out = StageResult()
     data_dir = args.out / "force_data"
     if not args.full:
         log("force: the shipped TDNN, Kalman and lowpass on a fresh full-size Table 3.1 suite")
-        res = bench.evaluate_shipped(
-            bench.Args(data_dir=data_dir, results_dir=_results(args), replay=None),
+        res = force_filters.evaluate_shipped(
+            force_filters.Args(data_dir=data_dir, results_dir=_results(args), replay=None),
             log=lambda s: log(f"force: {s}"),
         )
-        train_s = shipped.manifest(bench.SHIPPED["nn"])["figures"].get("tdnn_train_s")
+        train_s = shipped.manifest(force_filters.SHIPPED["nn"])["figures"].get("tdnn_train_s")
         findings = _force_findings(res, SHIPPED, "force")
         if train_s is not None:  # a training time only the full run that trained it has
             res = {**res, "tdnn_train_s": train_s}
@@ -316,13 +297,13 @@ def stage_force(args: argparse.Namespace, log: Progress) -> StageResult:
         f"force: {'full' if args.full else 'quick'} training pipeline (suite, lowpass grid, "
         "Kalman identification, TDNN, Fig. 3.8 sweep)"
     )
-    options = bench.Args(
+    options = force_filters.Args(
         quick=not args.full,
         data_dir=data_dir,
         results_dir=_results(args),
         replay=args.out / "force_episode.rrd",
     )
-    res = bench.run(options)
+    res = force_filters.run(options, write_replay=write_force_replay)
     trained = _force_findings(res, QUICK if not args.full else "full run", "force")
     if args.full:
         out.findings = trained
@@ -330,7 +311,7 @@ def stage_force(args: argparse.Namespace, log: Progress) -> StageResult:
         out.quick = trained
     out.rows = [
         (str(a), num(b) if isinstance(b, float) else str(b), num(c) if c else "")
-        for a, b, c in bench._figures(res)
+        for a, b, c in force_filters._figures(res)
         if "replay" not in str(a)
     ]
     out.rows_basis = QUICK if not args.full else "full run"
@@ -340,18 +321,21 @@ def stage_force(args: argparse.Namespace, log: Progress) -> StageResult:
 
 def stage_collision(args: argparse.Namespace, log: Progress) -> StageResult:
     """Chapter 4: the shipped thesis-sized FCNs on freshly mapped test rooms; the quick run."""
-    bench = _benchmark("collision_maps")
+    from canny_twin.replay.collision import write_collision_replay
+    from canny_twin.studies import collision_maps
+
     out = StageResult()
     if not args.full:
         log("collision: the shipped thesis-sized models on the 9 test rooms, mapped afresh")
-        res = bench.evaluate_shipped(_results(args), log=lambda s: log(f"collision: {s}"))
-        out.findings = _collision_findings(res, bench)
-        for name in ("occupancy", *(f"{a}.{r}" for r, a in bench.SHIPPED if a != "lenet"),
-                     *(f"fcn_upsample.{r}" for r, a in bench.SHIPPED if a == "lenet")):  # fmt: skip
+        res = collision_maps.evaluate_shipped(_results(args), log=lambda s: log(f"collision: {s}"))
+        out.findings = _collision_findings(res)
+        models = collision_maps.SHIPPED
+        for name in ("occupancy", *(f"{a}.{r}" for r, a in models if a != "lenet"),
+                     *(f"fcn_upsample.{r}" for r, a in models if a == "lenet")):  # fmt: skip
             if f"ap.{name}" in res:
                 ours = " / ".join(f"{100 * res[f'{k}.{name}']:.1f}" for k in
                                   ("precision", "recall", "ap"))  # fmt: skip
-                t = bench.THESIS[name.split(".")[0]]
+                t = collision_maps.THESIS[name.split(".")[0]]
                 out.rows.append((f"Table 4.1 {name}, precision / recall / AP % ({SHIPPED})",
                                  ours, f"{t[0]} / {t[1]} / {t[2]}"))  # fmt: skip
     log(
@@ -364,7 +348,7 @@ def stage_collision(args: argparse.Namespace, log: Progress) -> StageResult:
         "--replay",
         str(args.out / "collision_room.rrd"),
     ]
-    res = bench.main(argv)
+    res = collision_maps.main(argv, write_replay=write_collision_replay)
     basis = QUICK if not args.full else "full run"
     quick = [
         Finding(
@@ -417,8 +401,8 @@ def stage_collision(args: argparse.Namespace, log: Progress) -> StageResult:
         out.findings = quick + counted
     else:
         out.quick, out.findings = quick, out.findings + counted
-    for m in bench.METHODS:
-        t = bench.THESIS[m]
+    for m in collision_maps.METHODS:
+        t = collision_maps.THESIS[m]
         ours = " / ".join(f"{100 * res[f'{k}.{m}']:.1f}" for k in ("precision", "recall", "ap"))
         out.rows.append(
             (
@@ -432,9 +416,11 @@ def stage_collision(args: argparse.Namespace, log: Progress) -> StageResult:
     return out
 
 
-def _collision_findings(res: dict, bench: ModuleType) -> list[Finding]:
+def _collision_findings(res: dict) -> list[Finding]:
     """Chapter 4's targets from :func:`collision_maps.evaluate_shipped`."""
-    name = bench.SHIPPED[bench.SHIPPED_HEADLINE]
+    from canny_twin.studies import collision_maps
+
+    name = collision_maps.SHIPPED[collision_maps.SHIPPED_HEADLINE]
     if "targets" not in res:
         missing = f"not evaluated: {name} is not shipped in models/"
         return [
@@ -450,7 +436,7 @@ def _collision_findings(res: dict, bench: ModuleType) -> list[Finding]:
                 ("segment_100_le_0.31_s", "segment a 100x100 map, 8 rotations", "<= 0.31 s"),
             )
         ]
-    key = f"dilated_fcn.{bench.SHIPPED_HEADLINE[0]}"
+    key = f"dilated_fcn.{collision_maps.SHIPPED_HEADLINE[0]}"
     ap, occ, recall = res[f"ap.{key}"], res["ap.occupancy"], res[f"recall.{key}"]
     nav_l, nav_o = res["nav_collisions_per_100.learned"], res["nav_collisions_per_100.occupancy"]
     met = res["targets"]
@@ -517,7 +503,9 @@ def stage_irl_real(args: argparse.Namespace, log: Progress) -> StageResult:
             )
         )
         return out
-    code = _benchmark("social_navigation").main(
+    from canny_twin.studies import social_navigation
+
+    code = social_navigation.main(
         ["--sections", "real", "--out", str(_results(args))] + ([] if args.full else ["--quick"])
     )
     if code:
@@ -575,8 +563,12 @@ def stage_irl_real(args: argparse.Namespace, log: Progress) -> StageResult:
 
 def stage_push(args: argparse.Namespace, log: Progress) -> StageResult:
     """Chapter 5 in the twin: simulated participants push, IRL learns their preference."""
-    bench = _benchmark("social_navigation")
-    twin = bench.run_twin(data=None, quick=not args.full, seed=0, out=_results(args))
+    from canny_twin.replay.push import write_push_replay
+    from canny_twin.studies import social_navigation
+
+    twin = social_navigation.run_twin(
+        data=None, quick=not args.full, seed=0, out=_results(args), write_replay=write_push_replay
+    )
     people = len(twin.get("per_participant", [])) or None
     basis = f"{'quick run' if not args.full else 'full run'}" + (
         f", {people} simulated participants" if people else ""

@@ -184,7 +184,7 @@ class TrainConfig:
     recorded with (the thesis, the public code); ``"random"`` a fresh uniform heading each
     time it is drawn (not in the thesis): a free cell is free seen from any side, and Eq.
     4.3's maximum over eight headings asks the network about every side of every cell. The
-    patch source applies it (``benchmarks/collision_maps.py``'s ``patch_source``)."""
+    patch source applies it (``canny_twin.studies.collision_maps.patch_source``)."""
 
     def __post_init__(self) -> None:
         if self.free_heading not in FREE_HEADINGS:

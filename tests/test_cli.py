@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import ast
+import importlib
 import json
 import math
+import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from canny_twin import cli, cli_args, reproduce
+from canny_twin import cli, cli_args
 from canny_twin.replay.recorder import read_entity_paths, read_time_points
 
 
@@ -33,12 +36,22 @@ def test_replay_into_a_missing_folder_creates_it(tmp_path):
     assert out.is_file()
 
 
-@pytest.mark.parametrize(
-    "name", ["sim_speed", "social_navigation", "force_filters", "collision_maps"]
-)
-def test_every_benchmark_imports_as_a_main_job_stage(name):
-    module = reproduce._benchmark(name)
-    assert hasattr(module, "main")
+BENCHMARKS = sorted((Path(__file__).resolve().parents[1] / "benchmarks").glob("*.py"))
+
+
+@pytest.mark.parametrize("script", BENCHMARKS, ids=[p.stem for p in BENCHMARKS])
+def test_every_benchmark_is_a_thin_script_over_its_study(script):
+    # a benchmark imports its pipeline from canny_twin.studies (the module the main job calls)
+    tree = ast.parse(script.read_text())
+    studies = [n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)
+               and (n.module or "").startswith("canny_twin.studies.")]  # fmt: skip
+    assert len(studies) == 1, studies
+    study = importlib.import_module(studies[0])
+    assert callable(study.main)
+    run = subprocess.run([sys.executable, str(script), "--help"], capture_output=True, text=True,
+                         timeout=300, cwd=script.parents[1])  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    assert "usage" in run.stdout.lower() and "--help" in run.stdout
 
 
 # --- help ----------------------------------------------------------------------------------------

@@ -2,19 +2,13 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
-
-import collision_maps as B  # noqa: E402
-
-from canny_twin.data.collision_data import CollisionDataset  # noqa: E402
-from canny_twin.learners import collision_fcn as fcn  # noqa: E402
-from canny_twin.scenes.mapping import Grid, extract_patches  # noqa: E402
+from canny_twin.data.collision_data import CollisionDataset
+from canny_twin.learners import collision_fcn as fcn
+from canny_twin.scenes.mapping import Grid, extract_patches
+from canny_twin.studies import collision_maps
 
 
 def _dataset() -> CollisionDataset:
@@ -37,7 +31,7 @@ def _dataset() -> CollisionDataset:
 
 def test_robot_headings_cut_the_stored_poses() -> None:
     data = _dataset()
-    patches_of, count = B.patch_source(data, np.arange(3), 20)
+    patches_of, count = collision_maps.patch_source(data, np.arange(3), 20)
     patches, labels = patches_of(np.arange(3))
     assert count == 3 and labels.tolist() == [1, 0, 0]
     want = extract_patches(data.occupancy[0], data.grids[0], data.examples["pose"], 20)
@@ -50,11 +44,13 @@ def test_random_free_headings_turn_only_the_free_patches() -> None:
     and the same seed draws the same headings."""
     data = _dataset()
     fixed = extract_patches(data.occupancy[0], data.grids[0], data.examples["pose"], 20)
-    patches_of, _ = B.patch_source(data, np.arange(3), 20, free_heading="random", seed=3)
+    patches_of, _ = collision_maps.patch_source(
+        data, np.arange(3), 20, free_heading="random", seed=3
+    )
     draws = [patches_of(np.arange(3))[0] for _ in range(4)]
     assert all(np.array_equal(d[0], fixed[0]) for d in draws)  # the positive
     assert not all(np.array_equal(d[1], draws[0][1]) for d in draws[1:])
-    again, _ = B.patch_source(data, np.arange(3), 20, free_heading="random", seed=3)
+    again, _ = collision_maps.patch_source(data, np.arange(3), 20, free_heading="random", seed=3)
     assert np.array_equal(again(np.arange(3))[0], draws[0])
     assert np.array_equal(data.examples["pose"][:, 2], np.zeros(3))  # the dataset is untouched
 
@@ -63,4 +59,4 @@ def test_bad_free_heading_raises() -> None:
     with pytest.raises(ValueError, match="free_heading"):
         fcn.TrainConfig(free_heading="north")
     with pytest.raises(ValueError, match="free_heading"):
-        B.patch_source(_dataset(), np.arange(3), 20, free_heading="north")
+        collision_maps.patch_source(_dataset(), np.arange(3), 20, free_heading="north")

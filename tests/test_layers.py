@@ -79,14 +79,6 @@ BY_DESIGN = {
 #: Known violations that later parts of issue 13 remove: (file, what) -> what removes it.
 #: ``what`` is the imported module, or "sys.path", "load by path", "dynamic import".
 ALLOWED = {
-    ("canny_twin/reproduce.py", "load by path"): (
-        "reproduce runs benchmarks/*.py through spec_from_file_location: removed when the "
-        "benchmarks' pipelines move into canny_twin.studies and reproduce calls those"
-    ),
-    ("canny_twin/cli.py", "dynamic import"): (
-        "`canny-twin generate` imports the generator named in a dict: removed when the CLI "
-        "calls the data generators' functions directly (the studies/CLI part)"
-    ),
     ("canny_twin/_moved.py", "dynamic import"): (
         "the one-release alias finder imports the new path of an old one: removed with the "
         "aliases in the next release"
@@ -95,14 +87,6 @@ ALLOWED = {
         "the occupancy-map format (UNKNOWN, validate_map, extract_patches) lives with the "
         "mapping scene: removed when the format moves where scene and learner both read it "
         "(issue 13, 'each fact in one place')"
-    ),
-    ("benchmarks/collision_diagnostics.py", "sys.path"): (
-        "reaches collision_maps.py's AP metric and navigation: removed when they move into "
-        "canny_twin.studies (the studies part)"
-    ),
-    ("benchmarks/collision_full_dilated.py", "sys.path"): (
-        "reaches collision_maps.py's training and metrics: removed when they move into "
-        "canny_twin.studies (the studies part)"
     ),
 }
 

@@ -42,18 +42,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import torch
 from scipy import ndimage
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import collision_maps as B  # noqa: E402
-
-from canny_twin.data.collision_data import (  # noqa: E402
+from canny_twin.data.collision_data import (
     FORCE_THRESHOLD,
     NEAR_MISS,
     CollisionConfig,
@@ -62,15 +57,16 @@ from canny_twin.data.collision_data import (  # noqa: E402
     load_dataset,
     stop_and_perceive,
 )
-from canny_twin.learners import collision_fcn as fcn  # noqa: E402
-from canny_twin.provenance import provenance  # noqa: E402
-from canny_twin.scenes.mapping import (  # noqa: E402
+from canny_twin.learners import collision_fcn as fcn
+from canny_twin.provenance import REPO, provenance
+from canny_twin.scenes.mapping import (
     ground_truth_map,
     reachable_poses_mask,
     room_grid,
     sample_free_poses,
 )
-from canny_twin.scenes.rooms import generate_room, split_seeds  # noqa: E402
+from canny_twin.scenes.rooms import generate_room, split_seeds
+from canny_twin.studies import collision_maps
 
 SECTIONS = ("heading", "impact", "fusion", "navigation", "oracle", "near_miss")
 
@@ -149,7 +145,7 @@ def fusion(model: torch.nn.Module) -> dict:
     """Precision at fixed recalls of the Eq. 4.3 map on the test rooms, the distance to the
     nearest border (cells) of free cells scored above 0.99, and the what-if AP."""
     scores, labels, occupied, dists = [], [], [], []
-    for occ, gt, _ in B.split_maps("test").values():
+    for occ, gt, _ in collision_maps.split_maps("test").values():
         pred = fcn.segment(model, occ)
         keep = gt >= 0
         scores.append(pred[keep])
@@ -167,8 +163,8 @@ def fusion(model: torch.nn.Module) -> dict:
         "precision_at_recall": at,
         "confident_free_cells": int(len(d)),
         "confident_free_by_distance": {str(k): int((d == k).sum()) for k in range(1, 9)},
-        "ap": B.average_precision(s, y),
-        "ap_occupied_first": B.average_precision(np.where(o, 1.0, s), y),
+        "ap": collision_maps.average_precision(s, y),
+        "ap_occupied_first": collision_maps.average_precision(np.where(o, 1.0, s), y),
     }
 
 
@@ -176,7 +172,7 @@ def navigation_alarms(model: torch.nn.Module, pairs: int) -> dict[str, int]:
     """The navigation check of collision_full_dilated.py, counting the F/T threshold crossings
     the path follower would have reported as collisions, and how many of them touched."""
     counts = {"crossings": 0, "touching": 0}
-    real_step = B.follow
+    real_step = collision_maps.follow
 
     def follow(twin, path_xy, **kw):
         contact = RoomContact(twin.model, twin.ids.robot_bodies)
@@ -196,15 +192,15 @@ def navigation_alarms(model: torch.nn.Module, pairs: int) -> dict[str, int]:
         finally:
             del twin.step
 
-    B.follow = follow
+    collision_maps.follow = follow
     try:
         maps, preds = [], []
-        for seed, (occ, _, grid) in B.split_maps("test").items():
+        for seed, (occ, _, grid) in collision_maps.split_maps("test").items():
             maps.append((seed, occ, grid))
             preds.append(fcn.segment(model, occ))
-        B.navigation_figures(maps, preds, pairs, np.random.default_rng(0))
+        collision_maps.navigation_figures(maps, preds, pairs, np.random.default_rng(0))
     finally:
-        B.follow = real_step
+        collision_maps.follow = real_step
     return counts
 
 
@@ -239,7 +235,7 @@ def proxies(modes: tuple[str, ...], examples: int, data_root: Path) -> dict:
     :data:`PROXIES`."""
     from canny_twin.learners.collision_fcn import EPOCHS, TrainConfig
 
-    tests = [(occ, gt) for occ, gt, _ in B.split_maps("test").values()]
+    tests = [(occ, gt) for occ, gt, _ in collision_maps.split_maps("test").values()]
     out: dict = {"examples": examples, "epochs": EPOCHS}
     for mode in modes:
         data_name, options, free_heading = PROXIES[mode]
@@ -248,18 +244,20 @@ def proxies(modes: tuple[str, ...], examples: int, data_root: Path) -> dict:
         data = load_dataset(generate_dataset(folder, config, seed=0))
         index = data.select(split_seeds("train") + split_seeds("val"))
         cfg = TrainConfig(epochs=EPOCHS, seed=0, free_heading=free_heading)
-        model, info = B.train_model(
+        model, info = collision_maps.train_model(
             "dilated_fcn",
             data,
             index,
             cfg,
-            cache=folder / "models" / f"dilated_fcn_e{EPOCHS}{B.model_suffix(cfg)}.pt",
+            cache=folder / "models" / f"dilated_fcn_e{EPOCHS}{collision_maps.model_suffix(cfg)}.pt",
         )
         fused = [fcn.segment_fusions(model, occ) for occ, _ in tests]
-        scores = B.scores_pr([f["max"] for f in fused], [g for _, g in tests])
+        scores = collision_maps.scores_pr([f["max"] for f in fused], [g for _, g in tests])
         out[mode] = {
             **scores,
-            "ap_mean_fusion": B.scores_pr([f["mean"] for f in fused], [g for _, g in tests])["ap"],
+            "ap_mean_fusion": collision_maps.scores_pr(
+                [f["mean"] for f in fused], [g for _, g in tests]
+            )["ap"],
             "positives": positive_cells(data),
             "train_s": info["wall_s"],
         }
@@ -269,7 +267,7 @@ def proxies(modes: tuple[str, ...], examples: int, data_root: Path) -> dict:
             f"{out[mode]['positives']}",
             flush=True,
         )
-    occ_scores = B.scores_pr([occ for occ, _ in tests], [g for _, g in tests])
+    occ_scores = collision_maps.scores_pr([occ for occ, _ in tests], [g for _, g in tests])
     out["ap_occupancy"] = occ_scores["ap"]
     return out
 
@@ -280,12 +278,12 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--model", type=Path, default=None, help="dilated FCN checkpoint")
     parser.add_argument("--nav-pairs", type=int, default=30)
     parser.add_argument("--oracle-examples", type=int, default=40_000)
-    parser.add_argument("--out", type=Path, default=B.RESULTS)
+    parser.add_argument("--out", type=Path, default=collision_maps.RESULTS)
     args = parser.parse_args(argv)
     torch.set_num_threads(2)
     out = args.out / "collision_diagnostics.json"
     res: dict = json.loads(out.read_text()) if out.is_file() else {}
-    root = B.REPO / "runs" / "collision_data"
+    root = REPO / "runs" / "collision_data"
     if "oracle" in args.sections:
         res["oracle"] = proxies(("hexagon", "contact"), args.oracle_examples, root)
     if "near_miss" in args.sections:
@@ -313,9 +311,7 @@ def main(argv: list[str] | None = None) -> dict:
     if {"fusion", "navigation"} & set(args.sections):
         path = args.model
         if path is None:
-            found = sorted(
-                (B.REPO / "runs/collision_data/full/models").glob("dilated_fcn_e10_*.pt")
-            )
+            found = sorted((REPO / "runs/collision_data/full/models").glob("dilated_fcn_e10_*.pt"))
             path = max(found, key=lambda p: p.stat().st_mtime) if found else None
         if path is None or not path.is_file():
             raise SystemExit(
@@ -324,7 +320,7 @@ def main(argv: list[str] | None = None) -> dict:
             )
         model = fcn.load_checkpoint(path)
         res.pop("model", None)  # each section names the checkpoint it used
-        name = str(path.relative_to(B.REPO)) if path.is_relative_to(B.REPO) else str(path)
+        name = str(path.relative_to(REPO)) if path.is_relative_to(REPO) else str(path)
         if "fusion" in args.sections:
             res["fusion"] = fu = {**fusion(model), "model": name}
             print(
@@ -348,7 +344,3 @@ def main(argv: list[str] | None = None) -> dict:
     tmp.write_text(json.dumps(res, indent=2, sort_keys=True) + "\n")
     tmp.replace(out)
     return res
-
-
-if __name__ == "__main__":
-    main(sys.argv[1:])

@@ -31,22 +31,19 @@ from pathlib import Path
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import collision_maps as B  # noqa: E402
-
-from canny_twin.data.collision_data import load_dataset  # noqa: E402
-from canny_twin.learners import collision_fcn as fcn  # noqa: E402
-from canny_twin.provenance import provenance  # noqa: E402
-from canny_twin.scenes.rooms import split_seeds  # noqa: E402
+from canny_twin.data.collision_data import load_dataset
+from canny_twin.learners import collision_fcn as fcn
+from canny_twin.provenance import REPO, provenance
+from canny_twin.scenes.rooms import split_seeds
+from canny_twin.studies import collision_maps
 
 EXAMPLES = 200_000
 
 
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", type=Path, default=B.REPO / "runs" / "collision_data")
-    parser.add_argument("--out", type=Path, default=B.RESULTS)
+    parser.add_argument("--data", type=Path, default=REPO / "runs" / "collision_data")
+    parser.add_argument("--out", type=Path, default=collision_maps.RESULTS)
     parser.add_argument("--nav-pairs", type=int, default=30, help="path pairs per test room")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument(
@@ -80,7 +77,7 @@ def main(argv: list[str] | None = None) -> dict:
         (["near_miss"] if near_miss else [])
         + (["random_heading"] if args.free_heading != "robot" else [])
     )
-    path, manifest, generation_s, _ = B.dataset(
+    path, manifest, generation_s, _ = collision_maps.dataset(
         data_dir, EXAMPLES, 0, log=print, near_miss=near_miss
     )
     res: dict = {
@@ -94,8 +91,8 @@ def main(argv: list[str] | None = None) -> dict:
     tag = f"{manifest['sha256'][:12]}_s0"
     index = data.select(split_seeds("train") + split_seeds("val"))
     cfg = fcn.TrainConfig(epochs=fcn.EPOCHS, seed=0, free_heading=args.free_heading)
-    tag += B.model_suffix(cfg)
-    model, info = B.train_model(
+    tag += collision_maps.model_suffix(cfg)
+    model, info = collision_maps.train_model(
         "dilated_fcn", data, index, cfg, cache=data_dir / "models" / f"dilated_fcn_e10_{tag}.pt"
     )
     res["train_s"] = info["wall_s"]
@@ -103,7 +100,7 @@ def main(argv: list[str] | None = None) -> dict:
     res["epochs"] = cfg.epochs
     lenet = None
     if not args.no_baselines:
-        lenet, info = B.train_model(
+        lenet, info = collision_maps.train_model(
             "lenet", data, index, cfg, cache=data_dir / "models" / f"lenet_e10_{tag}.pt"
         )
         res["train_s.lenet"] = info["wall_s"]
@@ -112,7 +109,7 @@ def main(argv: list[str] | None = None) -> dict:
     names += [] if lenet is None else ["lenet_patch", "fcn_upsample"]
     preds: dict[str, list[np.ndarray]] = {name: [] for name in names}
     gts, maps = [], []
-    for seed, (occ, gt, grid) in B.split_maps("test").items():
+    for seed, (occ, gt, grid) in collision_maps.split_maps("test").items():
         maps.append((seed, occ, grid))
         gts.append(gt)
         preds["occupancy"].append(occ)
@@ -123,11 +120,13 @@ def main(argv: list[str] | None = None) -> dict:
             preds["lenet_patch"].append(fcn.segment_patchwise(lenet, occ))
             preds["fcn_upsample"].append(fcn.segment_upsampled(lenet, occ))
     for name, p in preds.items():
-        for k, v in B.scores_pr(p, gts).items():
+        for k, v in collision_maps.scores_pr(p, gts).items():
             res[f"{k}.{name}"] = v
 
     res.update(
-        B.navigation_figures(maps, preds["dilated_fcn"], args.nav_pairs, np.random.default_rng(0))
+        collision_maps.navigation_figures(
+            maps, preds["dilated_fcn"], args.nav_pairs, np.random.default_rng(0)
+        )
     )
     res["targets"] = {
         "ap_dilated_ge_occupancy_plus_10": res["ap.dilated_fcn"] >= res["ap.occupancy"] + 0.10,
@@ -154,7 +153,7 @@ def main(argv: list[str] | None = None) -> dict:
     for name, label in labels.items():
         if name not in preds:
             continue
-        t = B.THESIS.get(name)
+        t = collision_maps.THESIS.get(name)
         thesis = f"{t[0]:.2f}/{t[1]:.2f}/{t[2]:.2f}" if t else "not in thesis"
         print(
             f"{label:24s} {100 * res[f'precision.{name}']:7.2f} {100 * res[f'recall.{name}']:7.2f}"
@@ -189,13 +188,9 @@ def ship(res: dict, manifest: dict, trained: dict[str, Path], recipe: str, comma
     labels = {"dilated_fcn": "dilated FCN (Sec. 4.3.2, Eq. 4.3)",
               "lenet": "LeNet patch classifier (Sec. 4.3.1)"}  # fmt: skip
     for arch, path in trained.items():
-        name = B.SHIPPED[(recipe, arch)]
+        name = collision_maps.SHIPPED[(recipe, arch)]
         shipped.publish(name, path, kind="collision_fcn", command=command, data=data,
                         figures=figures, trained_with=res.get("provenance"),
                         description=f"{labels[arch]}, {EXAMPLES:,} examples, 10 epochs, "
                         f"{recipe} recipe")  # fmt: skip
         print(f"shipped {name}")
-
-
-if __name__ == "__main__":
-    main(sys.argv[1:])

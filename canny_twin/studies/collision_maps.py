@@ -35,7 +35,6 @@ import dataclasses
 import heapq
 import json
 import math
-import sys
 import time
 from pathlib import Path
 
@@ -53,7 +52,7 @@ from canny_twin.data.collision_data import (
     load_dataset,
 )
 from canny_twin.learners import collision_fcn as fcn
-from canny_twin.provenance import provenance
+from canny_twin.provenance import REPO, provenance
 from canny_twin.robot import constants as C
 from canny_twin.scenes.mapping import (
     UNKNOWN,
@@ -67,7 +66,6 @@ from canny_twin.scenes.mapping import (
 )
 from canny_twin.scenes.rooms import generate_room, split_seeds
 
-REPO = Path(__file__).resolve().parent.parent
 RESULTS = REPO / "results"
 METHODS = ("occupancy", "lenet_patch", "fcn_upsample", "dilated_fcn")
 THESIS = {  # Table 4.1 (prec., recall, AP in %, GPU time s per 100 x 100 map)
@@ -500,7 +498,13 @@ def _retrain_examples(
     return np.sort(rng.choice(index, size=min(count, len(index)), replace=False))
 
 
-def main(argv: list[str] | None = None) -> dict:
+def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
+    """The benchmark's command line (``benchmarks/collision_maps.py``): dataset, training,
+    evaluation, navigation, plots and results; returns the results dictionary.
+
+    ``write_replay`` writes the rerun replay of the first test room (the caller passes
+    :func:`canny_twin.replay.collision.write_collision_replay`: a study imports no replay);
+    without it, no replay is written."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small budgets (a few minutes)")
     parser.add_argument("--examples", type=int, default=None, help="dataset size override")
@@ -710,19 +714,18 @@ def main(argv: list[str] | None = None) -> dict:
     # 7. plots, replay, results
     args.out.mkdir(parents=True, exist_ok=True)
     _plots(args.out, stem, maps, test_rooms, preds, fig46, retrain)
-    from canny_twin.replay.collision import write_collision_replay
-
-    args.replay.parent.mkdir(parents=True, exist_ok=True)
-    occ, gt, _ = maps[test_rooms[0]]
-    write_collision_replay(
-        args.replay,
-        room_seed=test_rooms[0],
-        occupancy=occ,
-        ground_truth=gt,
-        predicted=preds["dilated_fcn"][0],
-        seed=args.seed,
-    )
-    res["replay"] = str(args.replay)
+    if write_replay is not None:
+        args.replay.parent.mkdir(parents=True, exist_ok=True)
+        occ, gt, _ = maps[test_rooms[0]]
+        write_replay(
+            args.replay,
+            room_seed=test_rooms[0],
+            occupancy=occ,
+            ground_truth=gt,
+            predicted=preds["dilated_fcn"][0],
+            seed=args.seed,
+        )
+        res["replay"] = str(args.replay)
     res["targets"] = _targets(res)
     res["provenance"] = provenance()
     res["wall_s"] = time.perf_counter() - wall0
@@ -893,8 +896,3 @@ def stage(args: argparse.Namespace) -> list[tuple[str, str, str]]:
         )
     )
     return rows
-
-
-if __name__ == "__main__":
-    main(sys.argv[1:])
-    sys.exit(0)

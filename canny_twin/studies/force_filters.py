@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -187,8 +186,12 @@ def _time_update(filt, data: ForceSet, n: int = 3000) -> float:
 # --- The stage ------------------------------------------------------------------------------------
 
 
-def run(args: Args) -> dict:
-    """Everything: data, fitting, evaluation, plots; returns the results dictionary."""
+def run(args: Args, write_replay=None) -> dict:
+    """Everything: data, fitting, evaluation, plots; returns the results dictionary.
+
+    ``write_replay`` writes the rerun replay of ``args.replay`` (the caller passes
+    :func:`canny_twin.replay.force.write_force_replay`: a study imports no replay); without it,
+    no replay is written."""
     args = args.resolved()
     res: dict = {"quick": args.quick, "seed": args.seed, "scale": args.scale}
     data_dir, res["generation_s"], res["data_source"] = generate(args)
@@ -274,11 +277,10 @@ def run(args: Args) -> dict:
     res["fig3_8"] = sweep
 
     res["targets"] = targets(res)
-    if args.replay is not None:  # a fresh episode (seed not in the suite); resets the filters
-        from canny_twin.replay.force import write_force_replay
-
+    if args.replay is not None and write_replay is not None:
+        # a fresh episode (seed not in the suite); resets the filters
         args.replay.parent.mkdir(parents=True, exist_ok=True)
-        summary = write_force_replay(
+        summary = write_replay(
             args.replay, filters, floor="vinyl", seed=10_000 + args.seed,
             seconds=args.replay_seconds,
         )  # fmt: skip
@@ -546,13 +548,9 @@ def _plots(out: Path, res: dict, sets: dict, preds_by_floor: dict, filters: dict
     plt.close(fig)
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Parse the command line (tyro) and run."""
+def main(argv: list[str] | None = None, *, write_replay=None) -> None:
+    """Parse the command line (tyro) and run (``write_replay``: as :func:`run`'s)."""
     import tyro
 
     args = tyro.cli(Args, args=argv)
-    run(args)
-
-
-if __name__ == "__main__":
-    main(sys.argv[1:])
+    run(args, write_replay=write_replay)

@@ -32,13 +32,13 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from canny_twin.provenance import provenance
+from canny_twin.provenance import REPO, provenance
 from canny_twin.robot import constants as C
 from canny_twin.robot.floors import FLOORS
 from canny_twin.robot.model import Box
 from canny_twin.robot.twin import CannyTwin
 
-RESULTS = Path(__file__).resolve().parent.parent / "results"
+RESULTS = REPO / "results"
 TARGET_CONTACT_STEPS = 1.0e5
 TARGET_FRACTION = 0.90
 PUSH_WALL = Box("push_wall", pos=(0.55, 0.0, 0.6), size=(0.05, 1.5, 0.6))
@@ -243,7 +243,3 @@ def main(argv: list[str] | None = None) -> dict:
     for name, rate in results["per_floor"].items():
         print(f"{'free driving on ' + name:34s} {rate:12.0f}")
     return results
-
-
-if __name__ == "__main__":
-    main()

@@ -19,7 +19,6 @@ import argparse
 import json
 import os
 import platform
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -29,9 +28,7 @@ import numpy as np
 from canny_twin.data import passing_demos as pdm
 from canny_twin.learners import grid_mdp
 from canny_twin.learners import maxent_irl as mi
-from canny_twin.provenance import provenance
-
-REPO = Path(__file__).resolve().parents[1]
+from canny_twin.provenance import REPO, provenance
 
 #: Published figures (../shared/data/passing-demos/README.md, thesis Sec. 5.5.3 and Fig. 5.11).
 PUBLISHED = {
@@ -249,11 +246,15 @@ def _print_real(section: dict) -> None:
 TWIN_TARGET_MIN_DIST_ERROR_M = 0.1  # issue 5: learned mean minimum distance within 0.1 m
 
 
-def run_twin(*, data: Path | None, quick: bool, seed: int, out: Path) -> dict:
+def run_twin(*, data: Path | None, quick: bool, seed: int, out: Path, write_replay=None) -> dict:
     """Cycles 1 and 2 with pushes and IRL per simulated participant; Fig. 5.11 properties of the
     cycle-2 pushed paths, learned-policy paths, preferred paths and obstacle avoidance; the error
     of the learned minimum passing distance against each person's true preference; a combined
-    model on all cycle-2 demonstrations for the Fig. 5.12/5.13 heatmaps."""
+    model on all cycle-2 demonstrations for the Fig. 5.12/5.13 heatmaps.
+
+    ``write_replay`` writes the rerun replay of the first participant (the caller passes
+    :func:`canny_twin.replay.push.write_push_replay`: a study imports no replay); without it,
+    the section says the replay was skipped."""
     from canny_twin.scenes import hallway as H
     from canny_twin.scenes import passing
     from canny_twin.scenes import people as P
@@ -352,14 +353,15 @@ def run_twin(*, data: Path | None, quick: bool, seed: int, out: Path) -> dict:
     }
     section["plot"] = str(_plot_twin(out=out, theta=combined.theta).name)
     section["plot_paths"] = str(_plot_twin_paths(out=out, paths=section["paths"]).name)
-    try:
-        from canny_twin.replay.push import write_push_replay
-
-        rrd = write_push_replay(out / "social_navigation_push.rrd", participant=0, seed=seed,
-                                result=results[0])  # fmt: skip
-        section["replay"] = str(rrd.name)
-    except ImportError as exc:  # rerun missing: the benchmark still runs
-        section["replay"] = f"skipped: {exc}"
+    if write_replay is None:
+        section["replay"] = "skipped: no replay writer given"
+    else:
+        try:
+            rrd = write_replay(out / "social_navigation_push.rrd", participant=0, seed=seed,
+                               result=results[0])  # fmt: skip
+            section["replay"] = str(rrd.name)
+        except ImportError as exc:  # rerun missing: the benchmark still runs
+            section["replay"] = f"skipped: {exc}"
     print("\n== twin: simulated participants, force-feedback cycles ==")
     print(
         f"participants {len(results)}; learned min distance error "
@@ -561,7 +563,9 @@ def _write_json(path: Path, payload: dict) -> None:
     os.replace(tmp, path)
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, *, write_replay=None) -> int:
+    """The benchmark's command line (``benchmarks/social_navigation.py``); exit code 0.
+    ``write_replay``: the twin section's push replay writer (:func:`run_twin`)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats and samples")
     parser.add_argument(
@@ -595,8 +599,9 @@ def main(argv: list[str] | None = None) -> int:
         payload.update(kept)
         payload["meta"]["sections_kept_from_earlier_runs"] = sorted(kept)
     for name in args.sections:
+        extra = {"write_replay": write_replay} if name == "twin" else {}
         payload[name] = SECTIONS[name](
-            data=args.data, quick=args.quick, seed=args.seed, out=args.out
+            data=args.data, quick=args.quick, seed=args.seed, out=args.out, **extra
         )
         payload[name]["quick"] = args.quick
         payload[name]["provenance"] = provenance()
@@ -607,7 +612,3 @@ def main(argv: list[str] | None = None) -> int:
     _write_json(target, payload)
     print(f"\nwrote {args.out / 'social_navigation.json'}")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
