@@ -468,11 +468,6 @@ def _print_table(res: dict) -> None:
     print("targets:", res["targets"])
 
 
-def stage(args: Args | None = None) -> list[tuple[str, float, float | None]]:
-    """Run the benchmark; (figure, ours, thesis) rows for the main job's report."""
-    return _figures(run(args or Args(quick=True)))
-
-
 # --- Plots ----------------------------------------------------------------------------------------
 
 
