@@ -377,6 +377,8 @@ def ship(res: dict, checkpoint: Path, args: Args) -> None:
     data = {"path": f"{res['data_dir']}/vinyl_motion_train.h5", "sha256": manifest.get("sha256"),
             "seed": args.seed, "scale": args.scale, "frames": res["frames"]}  # fmt: skip
     figures = {k: v for k, v in res.items() if k.startswith(("e_F.", "invalid_impact_pct."))}
+    for key in ("tdnn_train_s", "tdnn_update_us", "generation_s", "tdnn_best_epoch"):
+        figures[key] = res[key]
     figures["targets"] = res["targets"]
     common = {"command": SHIP_COMMAND, "data": data, "figures": figures,
               "trained_with": res.get("provenance")}  # fmt: skip
