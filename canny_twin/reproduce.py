@@ -29,6 +29,7 @@ from canny_twin.provenance import REPO, provenance, version_drift
 SHIPPED = "shipped model, fresh test data"
 QUICK = "quick run"
 MACHINE = "this machine"
+QUICK_NAV_PAIRS = 10  # start-goal pairs tried per test room with the shipped model (full run: 30)
 
 
 # --- What a stage returns -----------------------------------------------------------------------
@@ -327,7 +328,9 @@ def stage_collision(args: argparse.Namespace, log: Progress) -> StageResult:
     out = StageResult()
     if not args.full:
         log("collision: the shipped thesis-sized models on the 9 test rooms, mapped afresh")
-        res = collision_maps.evaluate_shipped(_results(args), log=lambda s: log(f"collision: {s}"))
+        res = collision_maps.evaluate_shipped(
+            _results(args), nav_pairs=QUICK_NAV_PAIRS, log=lambda s: log(f"collision: {s}")
+        )
         out.findings = _collision_findings(res)
         models = collision_maps.SHIPPED
         for name in ("occupancy", *(f"{a}.{r}" for r, a in models if a != "lenet"),
@@ -465,7 +468,8 @@ def _collision_findings(res: dict) -> list[Finding]:
         Finding(
             "collision.nav_learned_half_the_collisions",
             "collisions per 100 planned paths, learned vs inflated occupancy map",
-            f"{nav_l:.1f} vs {nav_o:.1f} ({res['nav_paths']} paths)",
+            f"{nav_l:.1f} vs {nav_o:.1f} ({res['nav_paths']} paths; "
+            f"{res['nav_pairs_per_room']} pairs tried per room)",
             "fewer (Fig. 4.1)",
             "learned <= 50 % of occupancy",
             met["nav_learned_half_the_collisions"],
