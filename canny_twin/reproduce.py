@@ -29,6 +29,7 @@ from canny_twin.provenance import REPO, provenance, version_drift
 SHIPPED = "shipped model, fresh test data"
 QUICK = "quick run"
 MACHINE = "this machine"
+QUICK_COLLISION_SKIPS = ("fig4_6", "lenet")  # of the quick collision pipeline, for time
 QUICK_NAV_PAIRS = 10  # start-goal pairs tried per test room with the shipped model (full run: 30)
 
 
@@ -342,17 +343,20 @@ def stage_collision(args: argparse.Namespace, log: Progress) -> StageResult:
                 out.rows.append((f"Table 4.1 {name}, precision / recall / AP % ({SHIPPED})",
                                  ours, f"{t[0]} / {t[1]} / {t[2]}"))  # fmt: skip
     log(
-        f"collision: {'full' if args.full else 'quick'} pipeline (dataset, dilated FCN and "
-        "LeNet, Fig. 4.6, retraining, navigation)"
+        f"collision: {'full' if args.full else 'quick'} pipeline (dataset, dilated FCN"
+        + (", LeNet, Fig. 4.6" if args.full else "")
+        + ", retraining, navigation)"
     )
-    argv = ([] if args.full else ["--quick"]) + [
+    # the main job's quick run leaves out Fig. 4.6's sweep and the LeNet baselines (about half
+    # its time); `python benchmarks/collision_maps.py --quick` runs them
+    argv = (["--skip"] if args.full else ["--quick", "--skip", *QUICK_COLLISION_SKIPS]) + [
         "--out",
         str(_results(args)),
         "--replay",
         str(args.out / "collision_room.rrd"),
     ]
     res = collision_maps.main(argv, write_replay=write_collision_replay)
-    basis = QUICK if not args.full else "full run"
+    basis = "full run" if args.full else f"{QUICK}, without {' and '.join(res['skipped'])}"
     quick = [
         Finding(
             "collision.quick_ap_dilated_ge_occupancy_plus_10",
@@ -404,7 +408,7 @@ def stage_collision(args: argparse.Namespace, log: Progress) -> StageResult:
         out.findings = quick + counted
     else:
         out.quick, out.findings = quick, out.findings + counted
-    for m in collision_maps.METHODS:
+    for m in (m for m in collision_maps.METHODS if f"ap.{m}" in res):
         t = collision_maps.THESIS[m]
         ours = " / ".join(f"{100 * res[f'{k}.{m}']:.1f}" for k in ("precision", "recall", "ap"))
         out.rows.append(

@@ -68,6 +68,8 @@ from canny_twin.scenes.rooms import generate_room, split_seeds
 
 RESULTS = REPO / "results"
 METHODS = ("occupancy", "lenet_patch", "fcn_upsample", "dilated_fcn")
+LENET_METHODS = ("lenet_patch", "fcn_upsample")  # the rows one LeNet serves (--skip lenet)
+SKIPPABLE = ("fig4_6", "lenet")
 THESIS = {  # Table 4.1 (prec., recall, AP in %, GPU time s per 100 x 100 map)
     "occupancy": (87.90, 53.27, 49.31, None),
     "lenet_patch": (34.47, 82.22, 51.70, 181.07),
@@ -523,6 +525,14 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
         "--replay", type=Path, default=REPO / "runs" / "collision_maps" / "room.rrd"
     )
     parser.add_argument(
+        "--skip",
+        nargs="*",
+        choices=SKIPPABLE,
+        default=[],
+        help="parts left out: fig4_6 (the receptive-field sweep), lenet (the LeNet baselines of "
+        "Table 4.1); the main job's quick run skips both to stay within its time",
+    )
+    parser.add_argument(
         "--threads",
         type=int,
         default=1,
@@ -541,7 +551,8 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
     if near_miss is not None:
         data_dir = data_dir.with_name(data_dir.name + "_near_miss")
     rng = np.random.default_rng(args.seed)
-    res: dict = {"quick": quick, "examples": examples, "epochs": epochs, "recipe": args.recipe}
+    res: dict = {"quick": quick, "examples": examples, "epochs": epochs, "recipe": args.recipe,
+                 "skipped": sorted(args.skip)}  # fmt: skip
     if quick:
         res["quick_budgets"] = {k: list(v) if isinstance(v, tuple) else v for k, v in QUICK.items()}
     wall0 = time.perf_counter()
@@ -581,7 +592,11 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
     )
     res["train_s"] = info["wall_s"]
     res["train_examples_per_s"] = info["examples_per_s"]
-    lenet, _ = train_model("lenet", data, index, cfg, cache=models / f"lenet_e{epochs}_{tag}.pt")
+    lenet = None
+    if "lenet" not in args.skip:
+        cache = models / f"lenet_e{epochs}_{tag}.pt"
+        lenet, _ = train_model("lenet", data, index, cfg, cache=cache)
+    methods = [m for m in METHODS if lenet is not None or m not in LENET_METHODS]
     fcn.save_checkpoint(dilated, data_dir / "dilated_fcn.pt")
     print(
         f"trained the dilated FCN in {res['train_s']:.1f} s "
@@ -591,7 +606,7 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
     # 3. Table 4.1 on the test rooms
     test_rooms = split_seeds("test")
     maps = split_maps("test")
-    preds = {m: [] for m in METHODS}
+    preds = {m: [] for m in methods}
     mean_fused = []  # beside Eq. 4.3's maximum over the eight headings: their mean (not in thesis)
     for seed in test_rooms:
         occ = maps[seed][0]
@@ -599,10 +614,11 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
         fused = fcn.segment_fusions(dilated, occ, ("max", "mean"))
         preds["dilated_fcn"].append(fused["max"])
         mean_fused.append(fused["mean"])
-        preds["lenet_patch"].append(fcn.segment_patchwise(lenet, occ))
-        preds["fcn_upsample"].append(fcn.segment_upsampled(lenet, occ))
+        if lenet is not None:
+            preds["lenet_patch"].append(fcn.segment_patchwise(lenet, occ))
+            preds["fcn_upsample"].append(fcn.segment_upsampled(lenet, occ))
     gts = [maps[s][1] for s in test_rooms]
-    for m in METHODS:
+    for m in methods:
         sc = scores_pr(preds[m], gts)
         for k, v in sc.items():
             res[f"{k}.{m}"] = v
@@ -618,46 +634,48 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
     res["segment_100_s.direct_conv"] = _timeit(
         lambda: fcn.segment_rotations(dilated, occ100, method="direct"), repeat=3
     )
-    res["segment_100_s.fcn_upsample"] = _timeit(lambda: fcn.segment_upsampled(lenet, occ100))
-    res["segment_100_s.lenet_patch_stitched"] = _timeit(
-        lambda: fcn.segment_patchwise(lenet, occ100), repeat=1
-    )
-    sample = 200
-    rows = rng.integers(0, 100, sample)
-    cols = rng.integers(0, 100, sample)
-    patches = fcn.patches_for_cells(occ100, rows, cols, 0.0)
-    t = time.perf_counter()
-    for i in range(0, sample, 1):  # one patch at a time, as patch classification does
-        fcn.classify_patches(lenet, patches[i : i + 1])
-    res["segment_100_s.lenet_patch"] = (time.perf_counter() - t) / sample * 100 * 100 * 8
+    if lenet is not None:
+        res["segment_100_s.fcn_upsample"] = _timeit(lambda: fcn.segment_upsampled(lenet, occ100))
+        res["segment_100_s.lenet_patch_stitched"] = _timeit(
+            lambda: fcn.segment_patchwise(lenet, occ100), repeat=1
+        )
+        sample = 200
+        rows = rng.integers(0, 100, sample)
+        cols = rng.integers(0, 100, sample)
+        patches = fcn.patches_for_cells(occ100, rows, cols, 0.0)
+        t = time.perf_counter()
+        for i in range(0, sample, 1):  # one patch at a time, as patch classification does
+            fcn.classify_patches(lenet, patches[i : i + 1])
+        res["segment_100_s.lenet_patch"] = (time.perf_counter() - t) / sample * 100 * 100 * 8
     torch.set_num_threads(args.threads)
 
     # 4. Fig. 4.6: AP against the receptive field (known: held-out train examples)
-    sizes = QUICK["fig4_6_sizes"] if quick else (20, 32, 40, 48, 60, 80, 100)
-    fig_cfg = dataclasses.replace(cfg, epochs=QUICK["fig4_6_epochs"] if quick else epochs)
-    idx_train = data.select(train_rooms)
-    perm = rng.permutation(idx_train)
-    known, fit = perm[: len(perm) // 5], perm[len(perm) // 5 :]
-    unknown = data.select(val_rooms)
-    fig46 = {"n": list(sizes), "known": [], "unknown": [], "epochs": fig_cfg.epochs}
-    for n in sizes:
-        model, _ = train_model(
-            "dilated_fcn",
-            data,
-            fit,
-            fig_cfg,
-            n=n,
-            cache=models / f"fig46_n{n}_e{fig_cfg.epochs}_{tag}.pt",
-        )
+    fig46 = None
+    perm = rng.permutation(data.select(train_rooms))  # drawn even when skipped: same later draws
+    if "fig4_6" not in args.skip:
+        sizes = QUICK["fig4_6_sizes"] if quick else (20, 32, 40, 48, 60, 80, 100)
+        fig_cfg = dataclasses.replace(cfg, epochs=QUICK["fig4_6_epochs"] if quick else epochs)
+        known, fit = perm[: len(perm) // 5], perm[len(perm) // 5 :]
+        unknown = data.select(val_rooms)
+        fig46 = {"n": list(sizes), "known": [], "unknown": [], "epochs": fig_cfg.epochs}
+        for n in sizes:
+            model, _ = train_model(
+                "dilated_fcn",
+                data,
+                fit,
+                fig_cfg,
+                n=n,
+                cache=models / f"fig46_n{n}_e{fig_cfg.epochs}_{tag}.pt",
+            )
+            for name, sel in (("known", known), ("unknown", unknown)):
+                src, _ = patch_source(data, sel, n)
+                p, y = src(np.arange(len(sel)))
+                fig46[name].append(average_precision(fcn.classify_patches(model, p), y))
         for name, sel in (("known", known), ("unknown", unknown)):
-            src, _ = patch_source(data, sel, n)
-            p, y = src(np.arange(len(sel)))
-            fig46[name].append(average_precision(fcn.classify_patches(model, p), y))
-    for name, sel in (("known", known), ("unknown", unknown)):
-        src, _ = patch_source(data, sel, 2)
-        p, y = src(np.arange(len(sel)))  # the centre cell of a 2 x 2 patch is the pose's cell
-        fig46[f"occupancy_{name}"] = average_precision(p[:, 1, 1], y)
-    res["fig4_6"] = fig46
+            src, _ = patch_source(data, sel, 2)
+            p, y = src(np.arange(len(sel)))  # the centre cell of a 2 x 2 patch is the pose's cell
+            fig46[f"occupancy_{name}"] = average_precision(p[:, 1, 1], y)
+        res["fig4_6"] = fig46
 
     # 5. retraining in an unseen room (Sec. 4.4.4): new collision examples, 100 copies each
     new_room = test_rooms[0]
@@ -758,7 +776,7 @@ def _targets(res: dict) -> dict[str, bool]:
 
 def _print(res: dict) -> None:
     print(f"{'method':14s} {'prec':>7s} {'recall':>7s} {'AP':>7s}   thesis prec/recall/AP")
-    for m in METHODS:
+    for m in (m for m in METHODS if f"ap.{m}" in res):
         t = THESIS[m]
         print(
             f"{m:14s} {100 * res[f'precision.{m}']:7.2f} {100 * res[f'recall.{m}']:7.2f} "
@@ -769,21 +787,23 @@ def _print(res: dict) -> None:
         f"{'dilated, mean':14s} {100 * res[f'precision.{m}']:7.2f} {100 * res[f'recall.{m}']:7.2f} "
         f"{100 * res[f'ap.{m}']:7.2f}   (the headings averaged instead of Eq. 4.3's maximum)"
     )
+    lenet = res.get("segment_100_s.lenet_patch")
     print(
-        f"segment 100x100, 8 rotations: {res['segment_100_s']:.3f} s CPU (thesis 0.3118 s GPU); "
-        f"patch-by-patch LeNet {res['segment_100_s.lenet_patch']:.1f} s (thesis 181.07 s)"
+        f"segment 100x100, 8 rotations: {res['segment_100_s']:.3f} s CPU (thesis 0.3118 s GPU)"
+        + ("" if lenet is None else f"; patch-by-patch LeNet {lenet:.1f} s (thesis 181.07 s)")
     )
     f46 = res["fig4_6"]
-    print(
-        "Fig. 4.6 example AP by patch size n "
-        + ", ".join(
-            f"{n}: {k:.2f}/{u:.2f}"
-            for n, k, u in zip(f46["n"], f46["known"], f46["unknown"], strict=True)
+    if f46 is not None:
+        print(
+            "Fig. 4.6 example AP by patch size n "
+            + ", ".join(
+                f"{n}: {k:.2f}/{u:.2f}"
+                for n, k, u in zip(f46["n"], f46["known"], f46["unknown"], strict=True)
+            )
+            + f" (known/unknown rooms; occupancy {f46['occupancy_known']:.2f}/"
+            f"{f46['occupancy_unknown']:.2f}; thesis: above occupancy at every n, unknown rooms "
+            "drop beyond n = 40)"
         )
-        + f" (known/unknown rooms; occupancy {f46['occupancy_known']:.2f}/"
-        f"{f46['occupancy_unknown']:.2f}; thesis: above occupancy at every n, unknown rooms "
-        "drop beyond n = 40)"
-    )
     print(
         f"retraining recall by new examples: {res['retrain_recall']} "
         f"(occupancy {res['retrain_recall_occupancy']:.3f}; thesis Fig. 4.8: rises with examples)"
@@ -819,14 +839,18 @@ def _plots(out: Path, prefix: str, maps, test_rooms, preds, fig46, retrain) -> N
     fig.savefig(out / f"{prefix}_fig4_5.png", dpi=80)
     plt.close(fig)
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-    ax[0].plot(fig46["n"], fig46["known"], "o-", label="known env")
-    ax[0].plot(fig46["n"], fig46["unknown"], "s-", label="unknown env")
-    ax[0].axhline(fig46["occupancy_known"], ls="--", c="gray", label="occupancy, known")
-    ax[0].axhline(fig46["occupancy_unknown"], ls=":", c="gray", label="occupancy, unknown")
-    ax[0].set_xlabel("receptive field n (cells)")
-    ax[0].set_ylabel("AP")
-    ax[0].legend()
-    ax[0].set_title("Fig. 4.6")
+    if fig46 is None:
+        ax[0].set_axis_off()
+        ax[0].text(0.5, 0.5, "Fig. 4.6 skipped in this run", ha="center")
+    else:
+        ax[0].plot(fig46["n"], fig46["known"], "o-", label="known env")
+        ax[0].plot(fig46["n"], fig46["unknown"], "s-", label="unknown env")
+        ax[0].axhline(fig46["occupancy_known"], ls="--", c="gray", label="occupancy, known")
+        ax[0].axhline(fig46["occupancy_unknown"], ls=":", c="gray", label="occupancy, unknown")
+        ax[0].set_xlabel("receptive field n (cells)")
+        ax[0].set_ylabel("AP")
+        ax[0].legend()
+        ax[0].set_title("Fig. 4.6")
     ks = [int(k) for k in retrain]
     ax[1].plot(ks, [retrain[str(k)] for k in ks], "o-")
     ax[1].set_xlabel("new collision examples")
