@@ -792,7 +792,7 @@ def _print(res: dict) -> None:
         f"segment 100x100, 8 rotations: {res['segment_100_s']:.3f} s CPU (thesis 0.3118 s GPU)"
         + ("" if lenet is None else f"; patch-by-patch LeNet {lenet:.1f} s (thesis 181.07 s)")
     )
-    f46 = res["fig4_6"]
+    f46 = res.get("fig4_6")
     if f46 is not None:
         print(
             "Fig. 4.6 example AP by patch size n "
