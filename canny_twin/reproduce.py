@@ -256,10 +256,12 @@ def _force_ours(key: str, res: dict) -> tuple[str, float]:
 
 def _force_findings(res: dict, basis: str, prefix: str) -> list[Finding]:
     out = []
+    timings = ("tdnn_update_le_30us", "suite_generation_le_60_s")  # of this machine, not a model
     for key, met in res["targets"].items():
         finding, thesis, target = FORCE_THESIS[key]
         ours, value = _force_ours(key, res)
-        out.append(Finding(f"{prefix}.{key}", finding, ours, thesis, target, met, basis, value))
+        b = f"{MACHINE} ({basis})" if key in timings else basis
+        out.append(Finding(f"{prefix}.{key}", finding, ours, thesis, target, met, b, value))
     return out
 
 
