@@ -83,12 +83,13 @@ setup() {  # .venv holds exactly requirements.lock plus this package (editable)
   choose_gl "$venv"
 }
 
-newest() {  # .venv-newest: the newest versions pyproject allows (torch pinned as above)
+newest() {  # .venv-newest: the newest versions pyproject allows, torch pinned as above
   local venv=.venv-newest
   make_venv "$venv"
   say "installing the newest allowed versions into $venv"
-  pip_quiet "$venv" install "$TORCH"
-  pip_quiet "$venv" install --upgrade --upgrade-strategy eager -e ".[dev]"
+  # every dependency at its newest allowed release except torch, kept at the CPU build (an
+  # eager upgrade would replace it with the multi-GB CUDA build)
+  pip_quiet "$venv" install --upgrade --upgrade-strategy eager -e ".[dev]" "$TORCH"
   pip_quiet "$venv" check
   "$venv/bin/python" -m pip freeze --exclude-editable | sed 's/+cpu$//' | sort -f >"$venv/freeze.txt"
   say "versions that differ from $LOCK:"
