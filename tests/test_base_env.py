@@ -16,15 +16,14 @@ import pickle
 import unittest
 import warnings
 from collections.abc import Iterator
-from functools import cache
 
 import cloudpickle
 import dm_env
 import gymnasium as gym
-import mujoco
 import numpy as np
 import pytest
 from dm_env import specs, test_utils
+from gl_support import gl_works, needs_gl
 from gymnasium import spaces
 from gymnasium.utils.env_checker import check_env
 from gymnasium.wrappers import TimeLimit
@@ -72,24 +71,6 @@ register_envs(
         )
     ]
 )
-
-
-@cache
-def gl_works() -> bool:
-    """Whether an offscreen OpenGL context can be made (EGL/OSMesa present)."""
-    try:
-        model = mujoco.MjModel.from_xml_string("<mujoco/>")
-        with mujoco.Renderer(model, 8, 8) as renderer:
-            renderer.update_scene(mujoco.MjData(model))
-            renderer.render()
-    except Exception:
-        return False
-    return True
-
-
-def needs_gl() -> None:
-    if not gl_works():
-        pytest.skip(f"no OpenGL backend for MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}")
 
 
 def rollout(env: gym.Env, seed: int, steps: int = 5) -> np.ndarray:

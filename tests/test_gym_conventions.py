@@ -10,7 +10,6 @@ import subprocess
 import sys
 import textwrap
 import warnings
-from functools import cache
 
 # isort: off
 import canny_twin  # noqa: F401  first: registers the ids and, headless, sets MUJOCO_GL for mujoco
@@ -20,6 +19,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
+from gl_support import gl_works, needs_gl
 from gymnasium.utils.env_checker import check_env, data_equivalence
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
@@ -33,24 +33,6 @@ EXPECTED_WARNINGS = (
     "symmetric and normalized",
     "rendering offscreen instead",
 )
-
-
-@cache
-def gl_works() -> bool:
-    """Whether an offscreen OpenGL context can be made with this process' MUJOCO_GL."""
-    try:
-        model = mujoco.MjModel.from_xml_string("<mujoco/>")
-        with mujoco.Renderer(model, 8, 8) as renderer:
-            renderer.update_scene(mujoco.MjData(model))
-            renderer.render()
-    except Exception:
-        return False
-    return True
-
-
-def needs_gl() -> None:
-    if not gl_works():
-        pytest.skip(f"no OpenGL backend for MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}")
 
 
 def unexpected(caught: list[warnings.WarningMessage]) -> list[str]:
