@@ -96,7 +96,7 @@ class Progress:
 
 
 def stage_model(args: argparse.Namespace, log: Progress) -> StageResult:
-    """Physics facts of the built model (issue 2): the shell's weight at rest on every floor
+    """Physics facts of the built model: the shell's weight at rest on every floor
     (m g within 1 %); known 30 N pushes held on the standing robot recovered from the tared
     reading, force within 2 % and impact point within 2 cm via the exact hexagon."""
     import numpy as np
@@ -168,7 +168,7 @@ def stage_demo(args: argparse.Namespace, log: Progress) -> StageResult:
 
 
 def stage_sim_speed(args: argparse.Namespace, log: Progress) -> StageResult:
-    """The simulation-speed benchmark (issue 2's two speed targets)."""
+    """The simulation-speed benchmark and its two speed targets."""
     from canny_twin.studies import sim_speed
 
     res = sim_speed.main(["--out", str(_results(args))] + ([] if args.full else ["--quick"]))
@@ -204,7 +204,7 @@ def stage_sim_speed(args: argparse.Namespace, log: Progress) -> StageResult:
     return out
 
 
-FORCE_THESIS = {  # target key -> (finding, thesis, target); issue 3
+FORCE_THESIS = {  # target key -> (finding, thesis, target)
     "nn_le_0.25_kalman": ("NN e_F on vinyl-motion / Kalman's", "2.06 / 8.02 = 0.26", "<= 0.25"),
     "nn_le_0.12_unfiltered": (
         "NN e_F on vinyl-motion / unfiltered",
@@ -496,7 +496,7 @@ def _collision_findings(res: dict) -> list[Finding]:
 
 
 def stage_irl_real(args: argparse.Namespace, log: Progress) -> StageResult:
-    """Chapter 5: MaxEnt IRL on the study's real passing demonstrations (issue 5)."""
+    """Chapter 5: MaxEnt IRL on the study's real passing demonstrations."""
     from canny_twin.data.passing_demos import default_path
 
     out = StageResult()

@@ -6,9 +6,9 @@ Gymnasium's registry; ``import canny_twin`` calls it, so ``gym.make("CannyPush-v
 that import and ``gym.make("canny_twin:CannyPush-v0")`` works alone. Entry points are strings,
 so importing this package (and registering) imports neither MuJoCo nor the twin.
 
-The concrete ids (CannyForce-v0, CannyCollision-v0, CannyPush-v0) are added to
-:data:`REGISTRATIONS` by the issues that write those environments, each with its
-``max_episode_steps`` (the ``TimeLimit`` is where Canny episodes truncate).
+The ids are CannyForce-v0, CannyCollision-v0 and CannyPush-v0, each with its
+``max_episode_steps`` in :data:`REGISTRATIONS` (the ``TimeLimit`` is where Canny episodes
+truncate).
 """
 
 from __future__ import annotations

@@ -464,13 +464,6 @@ def dft_conv2d(x: torch.Tensor, conv: nn.Conv2d) -> torch.Tensor:
     return out.permute(0, 3, 1, 2)  # channels_last memory layout
 
 
-def fast_forward(model: DilatedFCN, x: torch.Tensor) -> torch.Tensor:
-    """The dilated FCN's forward pass with its l x l layer through :func:`dft_conv2d`."""
-    for layer in model.body:
-        x = dft_conv2d(x, layer) if layer is model.body[4] else layer(x)
-    return x
-
-
 def _probability(logits: torch.Tensor) -> torch.Tensor:
     return torch.softmax(logits, dim=1)[:, 1]
 

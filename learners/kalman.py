@@ -329,13 +329,6 @@ class KalmanForceFilter(StreamingForceFilter):
         w = (out.real @ y.real - out.imag @ y.imag).T
         return w, threshold_contact(w, self.threshold)
 
-    def with_noise(self, sigma_m: FloatArray, sigma_w: FloatArray) -> KalmanForceFilter:
-        """The same model and input with other noise deviations."""
-        return KalmanForceFilter(
-            self.model, sigma_m, sigma_w, use_imu=self.use_imu, threshold=self.threshold,
-            dt=self.dt,
-        )  # fmt: skip
-
 
 def fit_noise(
     model: MountModel,

@@ -366,11 +366,6 @@ class ReplayRecorder:
             self._geoms[i] = _GeomVisual(entity, archetype, geometry)
 
     @property
-    def geom_entities(self) -> dict[int, str]:
-        """Entity path of each drawn geom, by geom id."""
-        return {i: g.entity for i, g in self._geoms.items()}
-
-    @property
     def n_steps(self) -> int:
         """Number of `log_step` calls so far."""
         return self._n_steps

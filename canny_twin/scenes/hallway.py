@@ -9,8 +9,8 @@ centre line), drives towards the goal (22, 26) in -x and passes the person stand
 The walls are placed so that inflating them by the planner's robot radius (0.4 m) reproduces the
 lethal cells of the study's costmap: at x = -1.4 m (i = 52) cells j <= 11 and j >= 42 are
 lethal, so the wall faces are at y = -1.8 m and y = 2.0 m (a 3.8 m wide corridor, 10 m long
-between the end walls at the map's x edges). Issue 5 speaks of "about 10 m x 5 m of free
-corridor"; 5 m would leave free cells the study's planner never had (its costmap is lethal
+between the end walls at the map's x edges). A 5 m wide corridor would leave free
+cells the study's planner never had (its costmap is lethal
 beyond j 11..41 at the person), so the twin's IRL grid would differ from the grid the real
 demonstrations and published parameters were learned on. :func:`hallway_grid` rebuilds the
 free cells from the same walls, so the twin's IRL grid and its MuJoCo scene can never disagree.
@@ -22,7 +22,7 @@ box from the upper wall narrows the corridor next to the person).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -102,10 +102,6 @@ class HallwayLayout:
     def yaw_of(self, index: int) -> float:
         """Heading of person ``index`` (faces +x, towards the robot's start, by default)."""
         return float(self.people_yaw[index]) if index < len(self.people_yaw) else 0.0
-
-    def with_start(self, cell: Cell) -> HallwayLayout:
-        """The same scene with another start cell."""
-        return replace(self, start_cell=(int(cell[0]), int(cell[1])))
 
     def walls(self) -> tuple[Box, ...]:
         """The four wall boxes (long walls, end walls) as static obstacles."""

@@ -125,16 +125,6 @@ def object_mask(room: Room, grid: Grid, band: tuple[float, float]) -> np.ndarray
     return mask
 
 
-def plane_mask(room: Room, grid: Grid, z: float = C.LASER_HEIGHT) -> np.ndarray:
-    """Cells cut by the horizontal plane at ``z`` (what an ideal planar laser could see)."""
-    xs, ys = grid.cell_centres()
-    mask = np.zeros(grid.shape, dtype=bool)
-    for part in room.parts:
-        if part.crosses(z):
-            mask |= _part_mask(part, grid, xs, ys)
-    return mask
-
-
 def interior_mask(room: Room, grid: Grid) -> np.ndarray:
     """Cells whose centre lies inside the room's walls."""
     xs, ys = grid.cell_centres()

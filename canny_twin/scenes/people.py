@@ -4,7 +4,7 @@
 person (legs, torso, head) facing the oncoming robot, with two arms of three hinges each
 (shoulder yaw, shoulder pitch, elbow) driven by position servos, and a hand sphere that is the
 person's only colliding part besides the body itself. Upper arm 0.32 m plus forearm 0.30 m put
-the hand's surface 0.67 m from the shoulder, the "about 0.7 m" reach of issue 5. The arms are
+the hand's surface 0.67 m from the shoulder, an arm's reach of about 0.7 m. The arms are
 gravity-compensated (``gravcomp = 1``), so a servo's torque goes into the push; a push reaches
 the robot only through the MuJoCo contact between the hand and the shell, so the F/T sensor sees
 it like a real one.

@@ -756,7 +756,7 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
 
 
 def _targets(res: dict) -> dict[str, bool]:
-    """The issue's targets, met or not."""
+    """The chapter's targets, met or not."""
     recall = res["retrain_recall"]
     occ_nav = res["nav_collisions_per_100.occupancy"]
     met = {

@@ -52,8 +52,8 @@ from canny_twin.provenance import provenance
 from canny_twin.robot import constants as C
 
 METHODS = ("unfiltered", "lowpass", "kalman", "nn")
-GENERATION_TARGET_S = 60.0  # the whole default suite, on the 2-core machine (issue 3)
-TRAINING_TARGET_S = 300.0  # TDNN training on the default set, on the CPU (issue 3)
+GENERATION_TARGET_S = 60.0  # s, the whole default suite on the 2-core machine
+TRAINING_TARGET_S = 300.0  # s, TDNN training on the default set on the CPU
 FLOORS = {  # floor key -> test set
     "vinyl": "vinyl_motion_test",
     "stone": "stone_motion_test",
@@ -300,7 +300,7 @@ def run(args: Args, write_replay=None) -> dict:
 
 
 def targets(res: dict) -> dict[str, bool]:
-    """Issue 3's targets, met or not, from a results dictionary of :func:`run` or
+    """The chapter's targets, met or not, from a results dictionary of :func:`run` or
     :func:`evaluate_shipped` (the training-time target only where the run trained)."""
     met = {
         "nn_le_0.25_kalman": res["e_F.nn.vinyl"] <= 0.25 * res["e_F.kalman.vinyl"],

@@ -6,7 +6,7 @@ Writes ``results/sim_speed.json`` and ``results/sim_speed.png``:
   summed over one simulation per CPU core (``threads``; MuJoCo releases the GIL in mj_step, as
   data generation with one environment per core does);
 - ``mj_steps_per_s_contact``: the same while the robot pushes its shell against a wall (wheel and
-  shell contacts), the figure the issue sets at >= 1e5 on the 2-core CI machine;
+  shell contacts), the target is >= 1e5 on the 2-core CI machine;
 - ``per_thread``: both rates on a single thread;
 - ``control_loop_fraction_of_raw``: throughput of the twin's control step (command checked and
   limited, wheel kinematics, FRAME_SKIP physics steps, F/T and IMU read with noise) over bare

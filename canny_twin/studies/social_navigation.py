@@ -37,7 +37,7 @@ PUBLISHED = {
     "thesis_wall_s": 120.0,  # "under 2 min for 100 to 250 iterations on the experiment laptop"
     "demos": {"length_m": (6.76, 0.16), "min_dist_m": (0.74, 0.10), "area_m2": (2.39, 0.45)},
 }
-TARGET_WALL_S = 2.0  # issue 5: one IRL run on the 26 demonstrations on a 2-core machine
+TARGET_WALL_S = 2.0  # s, one IRL run on the 26 demonstrations, 2-core machine
 
 
 def _stats(values: list[float]) -> dict[str, float]:
@@ -243,7 +243,7 @@ def _print_real(section: dict) -> None:
 
 
 # --- twin: simulated participants, interaction cycles (Sec. 5.5.3-5.5.4) ------------------------
-TWIN_TARGET_MIN_DIST_ERROR_M = 0.1  # issue 5: learned mean minimum distance within 0.1 m
+TWIN_TARGET_MIN_DIST_ERROR_M = 0.1  # m, learned mean minimum passing distance error
 
 
 def run_twin(*, data: Path | None, quick: bool, seed: int, out: Path, write_replay=None) -> dict:
@@ -605,7 +605,7 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> int:
         )
         payload[name]["quick"] = args.quick
         payload[name]["provenance"] = provenance()
-        if name == "ppo":  # keys ppo.<metric> and irl_policy.<metric>, as the issue names them
+        if name == "ppo":  # keys ppo.<metric> and irl_policy.<metric>
             section = payload["ppo"]
             payload["irl_policy"] = section.pop("irl_policy")
             section.update(section.pop("ppo"))
