@@ -34,13 +34,13 @@ from pathlib import Path
 
 import numpy as np
 
+from canny_twin.robot.constants import CONTROL_HZ
 from canny_twin.robot.geometry import impact_point_hexagon
 from canny_twin.robot.sensors import led_colors
 
 ARROW_SCALE = 0.01  # m of arrow per N
 COMPONENTS = ("Fx", "Fy", "Fz", "tx", "ty", "tz")
 CONTACT_P = 0.5  # a filter's contact probability from which its estimate is drawn
-CONTROL_HZ = 50.0
 
 
 @dataclass(frozen=True)
