@@ -41,7 +41,6 @@ run continue where it stopped. The same seed and configuration give the same byt
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import math
 import multiprocessing
@@ -56,6 +55,7 @@ import h5py
 import mujoco
 import numpy as np
 
+from canny_twin.provenance import sha256
 from canny_twin.robot import constants as C
 from canny_twin.robot.geometry import impact_point_hexagon
 from canny_twin.scenes.mapping import (
@@ -432,14 +432,6 @@ def drive_room(
 # --- files -------------------------------------------------------------------------------------
 
 
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def _write_maps(group: h5py.Group, room: Room, grid: Grid, occ: np.ndarray, gt: np.ndarray) -> None:
     sub = group.create_group(str(room.seed), track_order=True)
     sub.create_dataset("occupancy", data=occ, track_times=False)
@@ -549,7 +541,7 @@ def generate_dataset(
     manifest = {
         "format": FORMAT,
         "file": path.name,
-        "sha256": _sha256(path),
+        "sha256": sha256(path),
         "seed": seed,
         "config": dataclasses.asdict(config),
         "rooms": seeds,

@@ -10,7 +10,6 @@ environments it drives).
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from dataclasses import dataclass
@@ -18,6 +17,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from canny_twin.provenance import sha256
 
 FORMAT = "canny-force-v1"
 
@@ -67,15 +68,6 @@ class ForceDataset:
 def manifest_path(path: str | os.PathLike) -> Path:
     """The manifest next to a dataset file: ``<set>.json``."""
     return Path(path).with_suffix(".json")
-
-
-def sha256(path: str | os.PathLike) -> str:
-    """Hex sha256 of a file."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def load(path: str | os.PathLike, *, verify: bool = True) -> ForceDataset:
