@@ -30,3 +30,21 @@ def test_follower_reaches_a_clear_goal_and_stops_at_a_wall() -> None:
     collided, reached = collision_maps.follow(twin, into_wall)
     assert collided and not reached
     assert twin.base_pose()[1] < 0.55 - 0.2  # it drove to the wall before the contact ended it
+
+
+def test_map_targets_judge_the_figures_a_run_holds():
+    from canny_twin.studies.collision_maps import map_targets
+
+    res = {"ap.occupancy": 0.577, "ap.dilated_fcn": 0.753, "recall.dilated_fcn": 0.895}
+    assert map_targets(res) == {
+        "ap_dilated_ge_occupancy_plus_10": True,
+        "recall_dilated_ge_0.8": True,
+    }
+    res |= {"nav_collisions_per_100.learned": 30.0, "nav_collisions_per_100.occupancy": 40.0}
+    res |= {"segment_100_s": 0.4, "ap.dilated_fcn": 0.6}
+    met = map_targets(res)
+    assert met["ap_dilated_ge_occupancy_plus_10"] is False
+    assert met["nav_learned_half_the_collisions"] is False  # 30 > 0.5 * 40
+    assert met["segment_100_le_0.31_s"] is False
+    res["nav_collisions_per_100.occupancy"] = 0.0  # nothing to halve: not judged
+    assert map_targets(res)["nav_learned_half_the_collisions"] is None

@@ -128,12 +128,7 @@ def main(argv: list[str] | None = None) -> dict:
             maps, preds["dilated_fcn"], args.nav_pairs, np.random.default_rng(0)
         )
     )
-    res["targets"] = {
-        "ap_dilated_ge_occupancy_plus_10": res["ap.dilated_fcn"] >= res["ap.occupancy"] + 0.10,
-        "recall_dilated_ge_0.8": res["recall.dilated_fcn"] >= 0.8,
-        "nav_learned_half_the_collisions": res["nav_collisions_per_100.learned"]
-        <= 0.5 * res["nav_collisions_per_100.occupancy"],
-    }
+    res["targets"] = collision_maps.map_targets(res)
     res["provenance"] = provenance()
     args.out.mkdir(parents=True, exist_ok=True)
     out = args.out / (

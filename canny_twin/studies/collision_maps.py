@@ -440,13 +440,7 @@ def evaluate_shipped(out: Path | None, nav_pairs: int = 30, log=print) -> dict:
         occ100[: min(100, first.shape[0]), : min(100, first.shape[1])] = first[:100, :100]
         torch.set_num_threads(2)
         res["segment_100_s"] = _timeit(lambda: fcn.segment(headline, occ100), repeat=7)
-        res["targets"] = {
-            "ap_dilated_ge_occupancy_plus_10": res[f"ap.{key}"] >= res["ap.occupancy"] + 0.10,
-            "recall_dilated_ge_0.8": res[f"recall.{key}"] >= 0.8,
-            "nav_learned_half_the_collisions": res["nav_collisions_per_100.learned"]
-            <= 0.5 * res["nav_collisions_per_100.occupancy"],
-            "segment_100_le_0.31_s": res["segment_100_s"] <= 0.31,
-        }
+        res["targets"] = map_targets(res, key)
     res["provenance"] = provenance()
     if out is not None:
         Path(out).mkdir(parents=True, exist_ok=True)
@@ -755,23 +749,35 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
     return res
 
 
-def _targets(res: dict) -> dict[str, bool]:
-    """The chapter's targets, met or not."""
-    recall = res["retrain_recall"]
-    occ_nav = res["nav_collisions_per_100.occupancy"]
-    met = {
-        "ap_dilated_ge_occupancy_plus_10": res["ap.dilated_fcn"] >= res["ap.occupancy"] + 0.10,
-        "recall_dilated_ge_0.8": res["recall.dilated_fcn"] >= 0.8,
-        "retraining_raises_recall": recall["40"] > recall["0"],
-        "nav_learned_half_the_collisions": (
-            res["nav_collisions_per_100.learned"] <= 0.5 * occ_nav if occ_nav > 0 else None
-        ),
-        "segment_100_le_0.31_s": res["segment_100_s"] <= 0.31,
-        "default_generation_le_600_s": (
-            res.get("generation_s_default", res["generation_s_default_estimate"]) <= 600.0
-        ),
+def map_targets(res: dict, key: str = "dilated_fcn") -> dict[str, bool | None]:
+    """The learned map's targets from a results dictionary, met or not, for the figures it
+    holds: AP >= occupancy AP + 10 points and recall >= 0.8 of method ``key`` on the test rooms;
+    where navigated, planned paths on the learned map collide at most half as often as on the
+    occupancy map (None when the occupancy map's paths never collide); where timed, a 100 x 100
+    map segmented with 8 rotations in <= 0.31 s."""
+    met: dict[str, bool | None] = {
+        "ap_dilated_ge_occupancy_plus_10": res[f"ap.{key}"] >= res["ap.occupancy"] + 0.10,
+        "recall_dilated_ge_0.8": res[f"recall.{key}"] >= 0.8,
     }
+    if "nav_collisions_per_100.learned" in res:
+        occ_nav = res["nav_collisions_per_100.occupancy"]
+        learned = res["nav_collisions_per_100.learned"]
+        met["nav_learned_half_the_collisions"] = learned <= 0.5 * occ_nav if occ_nav > 0 else None
+    if "segment_100_s" in res:
+        met["segment_100_le_0.31_s"] = res["segment_100_s"] <= 0.31
     return {k: None if v is None else bool(v) for k, v in met.items()}
+
+
+def _targets(res: dict) -> dict[str, bool | None]:
+    """The quick or full run's targets: the map's (:func:`map_targets`), retraining and the
+    default dataset's generation time."""
+    recall = res["retrain_recall"]
+    generation = res.get("generation_s_default", res["generation_s_default_estimate"])
+    return {
+        **map_targets(res),
+        "retraining_raises_recall": bool(recall["40"] > recall["0"]),
+        "default_generation_le_600_s": bool(generation <= 600.0),
+    }
 
 
 def _print(res: dict) -> None:
