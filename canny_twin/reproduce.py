@@ -359,28 +359,9 @@ def stage_collision(args: argparse.Namespace, log: Progress) -> StageResult:
     ]
     res = collision_maps.main(argv, write_replay=write_collision_replay)
     basis = "full run" if args.full else f"{QUICK}, without {' and '.join(res['skipped'])}"
-    quick = [
-        Finding(
-            "collision.quick_ap_dilated_ge_occupancy_plus_10",
-            "dilated FCN AP vs occupancy AP + 10 (test rooms)",
-            f"{pct(res['ap.dilated_fcn'])} vs {pct(res['ap.occupancy'] + 0.1)}",
-            "55.66 vs 49.31 + 10",
-            "AP >= occupancy + 10",
-            res["targets"]["ap_dilated_ge_occupancy_plus_10"],
-            basis,
-            res["ap.dilated_fcn"],
-        ),
-        Finding(
-            "collision.quick_recall_ge_0.8",
-            "dilated FCN recall",
-            pct(res["recall.dilated_fcn"]),
-            "82.3 %",
-            ">= 80 %",
-            res["targets"]["recall_dilated_ge_0.8"],
-            basis,
-            res["recall.dilated_fcn"],
-        ),
-    ]
+    # AP and recall only: navigation and segmentation time of the quick model are not findings
+    quick = [f for f in _map_findings(res, "dilated_fcn", "collision.quick_", basis)
+             if f.key.endswith(("plus_10", "ge_0.8"))]  # fmt: skip
     recall = res["retrain_recall"]
     generation = res.get("generation_s_default", res["generation_s_default_estimate"])
     measured = "generation_s_default" in res
@@ -425,6 +406,43 @@ def stage_collision(args: argparse.Namespace, log: Progress) -> StageResult:
     return out
 
 
+COLLISION_THESIS = {  # target key (collision_maps.map_targets) -> (finding, thesis, target)
+    "ap_dilated_ge_occupancy_plus_10": ("dilated FCN AP vs occupancy AP + 10 (9 test rooms)",
+                                        "55.66 vs 49.31 + 10", "AP >= occupancy + 10"),
+    "recall_dilated_ge_0.8": ("dilated FCN recall", "82.3 %", ">= 80 %"),
+    "nav_learned_half_the_collisions": ("collisions per 100 planned paths, learned vs inflated "
+                                        "occupancy map", "fewer (Fig. 4.1)",
+                                        "learned <= 50 % of occupancy"),
+    "segment_100_le_0.31_s": ("segment a 100x100 map with 8 rotations, CPU", "0.31 s on a GPU",
+                              "<= 0.31 s"),
+}  # fmt: skip
+
+
+def _map_findings(res: dict, method: str, prefix: str, basis: str) -> list[Finding]:
+    """Findings of :func:`collision_maps.map_targets` for the figures ``res`` holds, ``method``
+    being the learned map's key (``dilated_fcn`` or ``dilated_fcn.<recipe>``)."""
+    ap, occ, recall = res[f"ap.{method}"], res["ap.occupancy"], res[f"recall.{method}"]
+    ours = {
+        "ap_dilated_ge_occupancy_plus_10": (f"{pct(ap)} vs {pct(occ + 0.1)}", ap),
+        "recall_dilated_ge_0.8": (pct(recall), recall),
+    }
+    if "nav_pairs_per_room" in res:
+        nav_l = res["nav_collisions_per_100.learned"]
+        nav_o = res["nav_collisions_per_100.occupancy"]
+        ours["nav_learned_half_the_collisions"] = (
+            f"{nav_l:.1f} vs {nav_o:.1f} ({res['nav_paths']} paths; "
+            f"{res['nav_pairs_per_room']} pairs tried per room)", nav_l)  # fmt: skip
+    if "segment_100_s" in res:
+        ours["segment_100_le_0.31_s"] = (f"{res['segment_100_s']:.3f} s", res["segment_100_s"])
+    out = []
+    for key, (text, value) in ours.items():
+        finding, thesis, target = COLLISION_THESIS[key]
+        b = MACHINE if key == "segment_100_le_0.31_s" else basis
+        out.append(Finding(f"{prefix}{key}", finding, text, thesis, target,
+                           res["targets"][key], b, value))  # fmt: skip
+    return out
+
+
 def _collision_findings(res: dict) -> list[Finding]:
     """Chapter 4's targets from :func:`collision_maps.evaluate_shipped`."""
     from canny_twin.studies import collision_maps
@@ -433,66 +451,11 @@ def _collision_findings(res: dict) -> list[Finding]:
     if "targets" not in res:
         missing = f"not evaluated: {name} is not shipped in models/"
         return [
-            Finding(f"collision.{k}", f, missing, "", t, None, SHIPPED)
-            for k, f, t in (
-                (
-                    "ap_dilated_ge_occupancy_plus_10",
-                    "dilated FCN AP vs occupancy AP + 10",
-                    "AP >= occupancy + 10",
-                ),
-                ("recall_dilated_ge_0.8", "dilated FCN recall", ">= 80 %"),
-                ("nav_learned_half_the_collisions", "collisions per 100 planned paths", "-50 %"),
-                ("segment_100_le_0.31_s", "segment a 100x100 map, 8 rotations", "<= 0.31 s"),
-            )
+            Finding(f"collision.{key}", finding, missing, thesis, target, None, SHIPPED)
+            for key, (finding, thesis, target) in COLLISION_THESIS.items()
         ]
-    key = f"dilated_fcn.{collision_maps.SHIPPED_HEADLINE[0]}"
-    ap, occ, recall = res[f"ap.{key}"], res["ap.occupancy"], res[f"recall.{key}"]
-    nav_l, nav_o = res["nav_collisions_per_100.learned"], res["nav_collisions_per_100.occupancy"]
-    met = res["targets"]
-    basis = f"{SHIPPED} ({name})"
-    return [
-        Finding(
-            "collision.ap_dilated_ge_occupancy_plus_10",
-            "dilated FCN AP vs occupancy AP + 10 (9 test rooms)",
-            f"{pct(ap)} vs {pct(occ + 0.1)}",
-            "55.66 vs 49.31 + 10",
-            "AP >= occupancy + 10",
-            met["ap_dilated_ge_occupancy_plus_10"],
-            basis,
-            ap,
-        ),
-        Finding(
-            "collision.recall_dilated_ge_0.8",
-            "dilated FCN recall",
-            pct(recall),
-            "82.3 %",
-            ">= 80 %",
-            met["recall_dilated_ge_0.8"],
-            basis,
-            recall,
-        ),
-        Finding(
-            "collision.nav_learned_half_the_collisions",
-            "collisions per 100 planned paths, learned vs inflated occupancy map",
-            f"{nav_l:.1f} vs {nav_o:.1f} ({res['nav_paths']} paths; "
-            f"{res['nav_pairs_per_room']} pairs tried per room)",
-            "fewer (Fig. 4.1)",
-            "learned <= 50 % of occupancy",
-            met["nav_learned_half_the_collisions"],
-            basis,
-            nav_l,
-        ),
-        Finding(
-            "collision.segment_100_le_0.31_s",
-            "segment a 100x100 map with 8 rotations, CPU",
-            f"{res['segment_100_s']:.3f} s",
-            "0.31 s on a GPU",
-            "<= 0.31 s",
-            met["segment_100_le_0.31_s"],
-            MACHINE,
-            res["segment_100_s"],
-        ),
-    ]
+    method = f"dilated_fcn.{collision_maps.SHIPPED_HEADLINE[0]}"
+    return _map_findings(res, method, "collision.", f"{SHIPPED} ({name})")
 
 
 def stage_irl_real(args: argparse.Namespace, log: Progress) -> StageResult:

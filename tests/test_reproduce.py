@@ -74,3 +74,19 @@ def test_every_stage_is_reachable_from_the_command_line():
     parser = cli.build_parser()
     args = parser.parse_args(["reproduce", "--stages", *reproduce.STAGES])
     assert args.stages == list(reproduce.STAGES)
+
+
+def test_collision_findings_without_and_with_the_shipped_model():
+    missing = reproduce._collision_findings({"missing": ["collision_dilated_fcn_twin"]})
+    assert len(missing) == 4 and all(f.met is None for f in missing)
+    assert "not shipped" in missing[0].ours
+    res = {"ap.occupancy": 0.577, "ap.dilated_fcn.twin": 0.753, "recall.dilated_fcn.twin": 0.895,
+           "nav_collisions_per_100.learned": 1.9, "nav_collisions_per_100.occupancy": 46.7,
+           "nav_paths": 90, "nav_pairs_per_room": 10, "segment_100_s": 0.2}  # fmt: skip
+    from canny_twin.studies.collision_maps import map_targets
+
+    res["targets"] = map_targets(res, "dilated_fcn.twin")
+    found = {f.key: f for f in reproduce._collision_findings(res)}
+    assert all(f.met for f in found.values()) and len(found) == 4
+    assert found["collision.ap_dilated_ge_occupancy_plus_10"].ours == "75.3 % vs 67.7 %"
+    assert found["collision.segment_100_le_0.31_s"].basis == reproduce.MACHINE
