@@ -261,13 +261,14 @@ def _force_findings(res: dict, basis: str, prefix: str) -> list[Finding]:
         finding, thesis, target = FORCE_THESIS[key]
         ours, value = _force_ours(key, res)
         b = f"{MACHINE} ({basis})" if key in timings else basis
+        if key == "tdnn_training_le_5_min" and basis == SHIPPED:
+            b = "the shipped model's training run (its manifest)"
         out.append(Finding(f"{prefix}.{key}", finding, ours, thesis, target, met, b, value))
     return out
 
 
 def stage_force(args: argparse.Namespace, log: Progress) -> StageResult:
     """Chapter 3: the shipped filters on a fresh full-size suite; the quick pipeline."""
-    from canny_twin.data import shipped
     from canny_twin.replay.force import write_force_replay
     from canny_twin.studies import force_filters
 
@@ -279,23 +280,7 @@ def stage_force(args: argparse.Namespace, log: Progress) -> StageResult:
             force_filters.Args(data_dir=data_dir, results_dir=_results(args), replay=None),
             log=lambda s: log(f"force: {s}"),
         )
-        train_s = shipped.manifest(force_filters.SHIPPED["nn"])["figures"].get("tdnn_train_s")
         findings = _force_findings(res, SHIPPED, "force")
-        if train_s is not None:  # a training time only the full run that trained it has
-            res = {**res, "tdnn_train_s": train_s}
-            ours, value = _force_ours("tdnn_training_le_5_min", res)
-            findings.append(
-                Finding(
-                    "force.tdnn_training_le_5_min",
-                    *FORCE_THESIS["tdnn_training_le_5_min"][:1],
-                    ours,
-                    "",
-                    FORCE_THESIS["tdnn_training_le_5_min"][2],
-                    train_s <= 300,
-                    "the shipped model's training run (manifest)",
-                    value,
-                )
-            )
         out.findings = findings
     log(
         f"force: {'full' if args.full else 'quick'} training pipeline (suite, lowpass grid, "

@@ -345,11 +345,16 @@ def evaluate_shipped(args: Args, log=print) -> dict:
     """The shipped filters on a freshly generated suite with the full run's seed and size
     (``args.scale``, default 1.0): Table 3.3's e_F, the invalid impact points, the update time
     and the generation time; writes ``force_filters_shipped.json`` to ``args.results_dir``."""
+    from canny_twin.data import shipped
+
     args = Args(**{**vars(args), "quick": False}).resolved()
     res: dict = {"seed": args.seed, "scale": args.scale, "models": dict(SHIPPED)}
     data_dir, res["generation_s"], _ = generate(args)
     log(f"suite (scale {args.scale:g}, seed {args.seed}) in {res['generation_s']:.1f} s")
     filters = {"unfiltered": Unfiltered(), **shipped_filters()}
+    trained = shipped.manifest(SHIPPED["nn"])["figures"]
+    if "tdnn_train_s" in trained:  # the training time of the run that made the shipped TDNN
+        res["tdnn_train_s"] = trained["tdnn_train_s"]
     for floor, set_name in FLOORS.items():
         data = read_force_set(data_dir / f"{set_name}.h5")
         ev = evaluate(_predict(filters, data), data)
