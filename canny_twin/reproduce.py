@@ -24,6 +24,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from canny_twin.atomic import write_text
 from canny_twin.provenance import REPO, provenance, version_drift
 
 SHIPPED = "shipped model, fresh test data"
@@ -64,7 +65,6 @@ class StageResult:
     """Figures of the quick training pipeline: shown, labelled, not counted."""
     rows: list[tuple[str, str, str]] = field(default_factory=list)
     """Further figures (figure, ours, thesis) for the stage's detail table."""
-    rows_basis: str = ""
     """What the further figures rest on, when not the stage's findings (e.g. the quick run)."""
     files: list[Path] = field(default_factory=list)
 
@@ -303,7 +303,6 @@ def stage_force(args: argparse.Namespace, log: Progress) -> StageResult:
         for a, b, c in force_filters._figures(res)
         if "replay" not in str(a)
     ]
-    out.rows_basis = QUICK if not args.full else "full run"
     out.files = sorted(_results(args).glob("force_filters_*.png")) + [options.replay]
     return out
 
@@ -557,7 +556,6 @@ def stage_push(args: argparse.Namespace, log: Progress) -> StageResult:
     ]
     learned = twin["paths"]["learned"]["min_dist_m"]["mean"]
     out.rows = [("learned paths' min distance, m", num(learned), "0.74 +- 0.10 (real demos)")]
-    out.rows_basis = basis
     out.files = sorted(_results(args).glob("social_navigation_twin*.png"))
     out.files += sorted(_results(args).glob("social_navigation_push*.rrd"))
     return out
@@ -667,9 +665,7 @@ def write_report(path: Path, summary: dict, results: dict[str, StageResult]) -> 
                 "| --- | --- | --- |",
             ]
             lines += [f"| {a} | {b} | {c} |" for a, b, c in r.rows] + [""]
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text("\n".join(lines))
-    tmp.replace(path)
+    write_text(path, "\n".join(lines))
 
 
 def summarize(args, results: dict[str, StageResult], wall: dict, load0, wall_s: float) -> dict:

@@ -24,7 +24,7 @@ from gymnasium import logger, spaces
 
 from canny_twin.gl import display_available
 from canny_twin.robot import constants as C
-from canny_twin.robot.floors import Floor
+from canny_twin.robot.floors import Floor, get_floor
 from canny_twin.robot.kinematics import twist_floats
 from canny_twin.robot.model import Box
 from canny_twin.robot.sensors import SensorNoise
@@ -137,7 +137,8 @@ class CannyEnv(gym.Env[ObsType, np.ndarray]):
         if int(width) < 1 or int(height) < 1:
             raise ValueError(f"width and height must be positive, got {width} x {height}")
 
-        self.twin = self._make_twin(floor=floor, obstacles=obstacles, noise=noise)
+        self.floor = get_floor(floor)  # resolved here once; the scenes get the Floor itself
+        self.twin = self._make_twin(floor=self.floor, obstacles=obstacles, noise=noise)
         model = self.twin.model
         if round(1.0 / self.dt) != self.metadata["render_fps"]:
             raise ValueError(
@@ -238,7 +239,7 @@ class CannyEnv(gym.Env[ObsType, np.ndarray]):
 
     # --- hooks for subclasses -----------------------------------------------------------------
     def _make_twin(
-        self, *, floor: str | Floor, obstacles: Sequence[Box], noise: SensorNoise | None
+        self, *, floor: Floor, obstacles: Sequence[Box], noise: SensorNoise | None
     ) -> CannyTwin:
         """The twin this environment steps (called once by the constructor): by default Canny
         on the floor with the obstacles; a scene with more in it (a stick, a room, people)

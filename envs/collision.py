@@ -12,7 +12,13 @@ from canny_twin.robot import constants as C
 from canny_twin.robot.sensors import SensorNoise, laser_directions, laser_scan
 from canny_twin.robot.twin import CannyTwin
 from canny_twin.scenes.mapping import reachable_poses_mask, room_grid, sample_free_poses
-from canny_twin.scenes.rooms import FORCE_THRESHOLD, Room, RoomContact, generate_room
+from canny_twin.scenes.rooms import (
+    FORCE_THRESHOLD,
+    Room,
+    RoomContact,
+    generate_room,
+    perceives_collision,
+)
 
 BIG = 1e3
 
@@ -77,6 +83,7 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         self._free = reachable_poses_mask(self.room, self._grid)
         self._dirs = laser_directions()
         self._reading = self.twin.read()
+        self._scan = np.full(C.LASER_RAYS, C.LASER_RANGE)
         self.observation_space = spaces.Dict(
             {
                 "laser": spaces.Box(0.0, C.LASER_RANGE, (C.LASER_RAYS,), np.float64),
@@ -93,12 +100,18 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
     def reset_model(self) -> dict[str, np.ndarray]:
         pose = sample_free_poses(self._free, self._grid, 1, self.np_random)[0]
         self.twin.reset(pose=tuple(float(v) for v in pose))
+        self._sense()
         return self._get_obs()
 
-    def _get_obs(self) -> dict[str, np.ndarray]:
+    def _actuate(self, command: np.ndarray) -> None:
+        self.twin.step(command)
+        self._sense()
+
+    def _sense(self) -> None:
+        """The step's F/T, IMU and laser readings (their noise draws here)."""
         self._reading = self.twin.read()
         twin = self.twin
-        scan = laser_scan(
+        self._scan = laser_scan(
             twin.model,
             twin.data,
             twin.ids.laser_site,
@@ -106,8 +119,11 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
             sigma=C.LASER_SIGMA,
             rng=twin.rng,
         )
+
+    def _get_obs(self) -> dict[str, np.ndarray]:
+        twin = self.twin
         return {
-            "laser": scan.astype(np.float64),
+            "laser": self._scan.astype(np.float64),
             "pose": twin.base_pose(),
             "ft": np.clip(self._reading.ft, -BIG * 10, BIG * 10),
             "imu": np.clip(
@@ -119,7 +135,7 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         return 0.0, {}
 
     def _perceived(self) -> bool:
-        return float(np.linalg.norm(self._reading.ft[:3])) > self.force_threshold
+        return perceives_collision(self._reading.ft, self.force_threshold)
 
     def _terminated(self) -> bool:
         return self._perceived()

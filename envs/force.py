@@ -10,19 +10,18 @@ random teleoperator that drives for data generation (:mod:`canny_twin.data.force
 from __future__ import annotations
 
 import math
-from typing import Any, SupportsFloat
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 
-from canny_twin.envs.base import CannyEnv
+from canny_twin.envs.base import DEFAULT_SIZE, CannyEnv
 from canny_twin.robot import constants as C
 from canny_twin.robot.floors import Floor
 from canny_twin.robot.model import build_spec
 from canny_twin.robot.sensors import SensorNoise
 from canny_twin.robot.twin import CannyTwin
 from canny_twin.scenes.force_stick import (
-    HAND_STIFFNESS,
     ForceStick,
     Press,
     PressConfig,
@@ -30,8 +29,6 @@ from canny_twin.scenes.force_stick import (
     sample_press,
 )
 
-TELEOP_MAX_LIN_VEL = 0.75  # thesis Sec. 3.5.1: |v| <= 0.75 m/s
-TELEOP_MAX_ANG_VEL = 1.5  # |omega| <= 1.5 rad/s
 OBS_BOUND = 1e4  # finite observation bounds, far beyond any F/T or IMU reading
 TIPPED_TILT = math.radians(15.0)  # the base tilted more than 15 deg: it is falling
 
@@ -60,8 +57,8 @@ class TeleopPolicy:
         self,
         seed: int | np.random.SeedSequence | None = None,
         *,
-        max_lin_vel: float = TELEOP_MAX_LIN_VEL,
-        max_ang_vel: float = TELEOP_MAX_ANG_VEL,
+        max_lin_vel: float = C.TELEOP_MAX_LIN_VEL,
+        max_ang_vel: float = C.TELEOP_MAX_ANG_VEL,
         lin_acc: float = C.MAX_LIN_ACC,
         ang_acc: float = C.MAX_ANG_ACC,
         keep_radius: float = 2.5,
@@ -177,11 +174,11 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
         noise: SensorNoise | None = None,
         start_radius: float = 1.0,
         no_contact_point: float = 0.0,
-        max_lin_vel: float = TELEOP_MAX_LIN_VEL,
-        max_ang_vel: float = TELEOP_MAX_ANG_VEL,
+        max_lin_vel: float = C.TELEOP_MAX_LIN_VEL,
+        max_ang_vel: float = C.TELEOP_MAX_ANG_VEL,
         render_mode: str | None = None,
-        width: int = 480,
-        height: int = 480,
+        width: int = DEFAULT_SIZE,
+        height: int = DEFAULT_SIZE,
         camera_name: str | None = "follow",
     ) -> None:
         if not (math.isfinite(start_radius) and 0.0 <= start_radius <= 4.0):
@@ -215,6 +212,7 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
         self._press: Press | None = None
         self._frame = 0
         self._last_command = np.zeros(3)
+        self._twist = np.zeros(3)
 
     def _make_twin(self, *, floor, obstacles, noise) -> CannyTwin:
         """Canny on the floor with the force stick added to the scene (MjSpec)."""
@@ -223,12 +221,12 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
         return CannyTwin(model=spec.compile(), floor=floor, noise=noise)
 
     # --- Gymnasium API ------------------------------------------------------------------------
-    def step(self, action: object) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
-        """Move the stick's hand for this frame, then one 50 Hz step with the twist ``action``."""
-        command = self._command(action)  # validates before anything changes
+    def _actuate(self, command: np.ndarray) -> None:
+        """Move the stick's hand for this frame, then one 50 Hz step with the twist ``command``."""
         self._drive_stick()
         self._last_command = command
-        return super().step(command)
+        self.twin.step(command)
+        self._sense()
 
     def _command(self, action: object) -> np.ndarray:
         command = super()._command(action)
@@ -237,7 +235,7 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
     def render(self) -> np.ndarray | None:
         """As :meth:`CannyEnv.render`, with the stick's rod along the push."""
         if self._press is not None:
-            rot = self.twin.data.xmat[self.twin.ids.tower_body].reshape(3, 3)
+            _, rot = self.twin.sensor_frame()
             self.stick.orient_rod(rot @ self._press.direction)
         return super().render()
 
@@ -261,15 +259,19 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
         press, k = self._press, self._frame - 1
         if press is None or not press.start <= k < press.end:
             return 0.0
-        return max(0.0, float(press.depth[k - press.start]) * HAND_STIFFNESS)
+        return float(press.force[k - press.start])
 
     # --- hooks ----------------------------------------------------------------------------------
+    def _sense(self) -> None:
+        """The step's readings (the noise model draws here), read by obs, reward and info."""
+        self._reading = self.twin.read()
+        self._twist = self.twin.base_twist()
+
     def _get_obs(self) -> np.ndarray:
-        return np.concatenate(self.twin.read()).astype(np.float32)
+        return np.concatenate(self._reading).astype(np.float32)
 
     def _get_rew(self, action: np.ndarray) -> tuple[float, dict[str, float]]:
-        self._twist = twist = self.twin.base_twist()  # reused by _get_info of this step
-        ex, ey, ew = (action - twist).tolist()
+        ex, ey, ew = (action - self._twist).tolist()
         error = math.sqrt(ex * ex + ey * ey + ew * ew)
         return -error, {"reward_tracking": -error}
 
@@ -303,8 +305,8 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
         self._press = None
         self._frame = 0
         self._last_command = np.zeros(3)
+        self._sense()
         return self._get_obs()
 
     def _get_reset_info(self) -> dict[str, Any]:
-        self._twist = self.twin.base_twist()
         return self._get_info()

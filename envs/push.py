@@ -10,17 +10,19 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from canny_twin.envs.base import CannyEnv
+from canny_twin.envs.base import DEFAULT_SIZE, CannyEnv
+from canny_twin.robot import constants as C
 from canny_twin.robot.floors import Floor
 from canny_twin.robot.kinematics import world_to_body
 from canny_twin.robot.sensors import SensorNoise
 from canny_twin.robot.twin import CannyTwin
-from canny_twin.scenes import hallway as H
+from canny_twin.scenes import hallway
 from canny_twin.scenes.navigation import FORCE_GAIN, ForceFeedback, ForceSource
 from canny_twin.scenes.passing import ROBOT_YAW, HallwayScene
 from canny_twin.scenes.people import Participant, get_participant, study_population
 
 MAX_PEOPLE = 2
+GOAL_TOLERANCE = 0.2  # m: an episode succeeds this close to the goal cell's centre
 OBS_BOUND = 1e4  # finite bounds far outside anything the twin reads (values are clipped)
 
 
@@ -122,15 +124,15 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         noise: SensorNoise | None = None,
         force_source: ForceSource = "ft",
         force_gain: float = FORCE_GAIN,
-        start_offset: float = 0.4,
-        goal_tolerance: float = 0.2,
+        start_offset: float = hallway.CYCLE1_START_OFFSET,
+        goal_tolerance: float = GOAL_TOLERANCE,
         progress_weight: float = 1.0,
         discomfort_weight: float = 5.0,
         push_weight: float = 0.01,
         goal_reward: float = 5.0,
         render_mode: str | None = None,
-        width: int = 480,
-        height: int = 480,
+        width: int = DEFAULT_SIZE,
+        height: int = DEFAULT_SIZE,
         camera_name: str | None = "overhead",
     ) -> None:
         if n_people not in (1, MAX_PEOPLE):
@@ -140,14 +142,13 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         if start_offset < 0.0 or goal_tolerance <= 0.0 or force_gain < 0.0:
             raise ValueError("start_offset, force_gain must be >= 0 and goal_tolerance > 0")
         variant = "obstacle" if obstacle else ("two_people" if n_people == 2 else "one_person")
-        self.layout = H.layout(variant)
+        self.layout = hallway.layout(variant)
         self.participants = _participants(participant, n_people)
-        self.scene = HallwayScene(self.layout, self.participants, floor=floor, noise=noise)
-        super().__init__(  # steps the scene's twin (_make_twin)
+        super().__init__(  # builds the hallway scene and steps its twin (_make_twin)
             floor=floor,
             noise=noise,
-            max_lin_vel=0.75,
-            max_ang_vel=1.5,
+            max_lin_vel=C.TELEOP_MAX_LIN_VEL,
+            max_ang_vel=C.TELEOP_MAX_ANG_VEL,
             render_mode=render_mode,
             width=width,
             height=height,
@@ -167,12 +168,13 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         self._goal = self.layout.goal_xy
         dim = 21 + 2 * n_people
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (dim,), np.float32)
-        self._dist = 0.0
+        self._dist = self._prev_dist = 0.0
         self._hand = np.zeros(3)
         self._min_dist = math.inf
 
     def _make_twin(self, *, floor, obstacles, noise) -> CannyTwin:
-        """The hallway scene's twin (walls, people and their hands are in its model)."""
+        """The hallway scene (walls, people and their hands are in its model) and its twin."""
+        self.scene = HallwayScene(self.layout, self.participants, floor=floor, noise=noise)
         return self.scene.twin
 
     # --- stepping -------------------------------------------------------------------------------
@@ -185,10 +187,15 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         executed[:2] += world_to_body(v_c, pose[2])
         self.twin.step(executed)
         self._hand = self.scene.observe()
+        self._reading = self.twin.read()  # the step's outcome, read by obs, reward, end, info
+        xy = self.twin.base_pose()[:2]
+        self._prev_dist, self._dist = self._dist, float(np.linalg.norm(self._goal - xy))
+        people = self.layout.people_xy
+        self._min_dist = min(self._min_dist, float(np.linalg.norm(people - xy, axis=1).min()))
 
     def _get_obs(self) -> np.ndarray:
         pose = self.twin.base_pose()
-        reading = self.twin.read()
+        reading = self._reading
         rel = [world_to_body(t - pose[:2], pose[2]) for t in (self._goal, *self.layout.people_xy)]
         return (
             np.concatenate(
@@ -207,21 +214,17 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         )
 
     def _get_rew(self, action: np.ndarray) -> tuple[float, dict[str, float]]:
-        xy = self.twin.base_pose()[:2]
-        dist = float(np.linalg.norm(self._goal - xy))
+        dist = self._dist
         w_prog, w_disc, w_push = self.weights
         dt = self.dt
         terms = {
-            "reward_progress": progress_reward(self._dist, dist, w_prog),
+            "reward_progress": progress_reward(self._prev_dist, dist, w_prog),
             "reward_discomfort": discomfort_reward(
                 sum(p.event.discomfort_m for p in self.scene.people), dt, w_disc
             ),
             "reward_push": push_reward(float(np.linalg.norm(self._hand)), dt, w_push),
             "reward_goal": self.goal_reward if dist <= self.goal_tolerance else 0.0,
         }
-        self._dist = dist
-        people = self.layout.people_xy
-        self._min_dist = min(self._min_dist, float(np.linalg.norm(people - xy, axis=1).min()))
         return sum(terms.values()), terms
 
     def _terminated(self) -> bool:
@@ -244,8 +247,9 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         self.scene.reset(start, yaw=ROBOT_YAW)
         self.feedback.reset()
         self._hand = np.zeros(3)
-        self._dist = float(np.linalg.norm(self._goal - start))
+        self._dist = self._prev_dist = float(np.linalg.norm(self._goal - start))
         self._min_dist = float(np.linalg.norm(self.layout.people_xy - start, axis=1).min())
+        self._reading = self.twin.read()
         return self._get_obs()
 
     def _get_reset_info(self) -> dict[str, Any]:

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import time
 import zipfile
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,6 +33,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from canny_twin.learners.seeding import seed_everything
 from canny_twin.scenes.mapping import UNKNOWN, extract_patches, validate_map
 
 PATCH = 60  # cells: 3 m x 3 m at 0.05 m (Sec. 4.4.2)
@@ -211,7 +212,7 @@ def train(
     """
     if n_examples < 1:
         raise ValueError("no training examples")
-    torch.manual_seed(config.seed)
+    seed_everything(config.seed)
     rng = np.random.default_rng(config.seed)
     for layer in model.modules():  # same seed, same initial weights regardless of history
         if isinstance(layer, nn.Conv2d) and not config.warm_start:
@@ -655,9 +656,3 @@ def patches_for_cells(
         [np.asarray(cols) + 0.5, np.asarray(rows) + 0.5, np.full(len(rows), theta)]
     )
     return extract_patches(occupancy, None, poses, n, in_cells=True)  # type: ignore[arg-type]
-
-
-def batches(n: int, size: int) -> Iterator[slice]:
-    """Slices of ``range(n)`` in chunks of ``size``."""
-    for lo in range(0, n, size):
-        yield slice(lo, min(lo + size, n))

@@ -59,11 +59,6 @@ def as_cell(cell: object, *, shape: tuple[int, int], name: str = "cell") -> Cell
     return i, j
 
 
-def obstacle_mask(cost: np.ndarray, *, lethal: float = 99.0) -> np.ndarray:
-    """Obstacle states S_o of Eq. 5.18: costmap cells with cost >= ``lethal`` (ROS: 99)."""
-    return np.asarray(cost) >= lethal
-
-
 def shift(array: np.ndarray, *, action: np.ndarray, fill: float) -> np.ndarray:
     """``out[i, j] = array[i + di, j + dj]`` (the successor's entry), ``fill`` off the grid."""
     di, dj = int(action[0]), int(action[1])

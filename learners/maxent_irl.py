@@ -92,6 +92,9 @@ def to_cell_params(params: RewardParams, *, resolution: float) -> np.ndarray:
     )
 
 
+STOP_RULES = ("published", "projected")
+
+
 @dataclass(frozen=True)
 class IRLConfig:
     """Settings of one IRL run; the defaults are the published ones."""
@@ -112,6 +115,13 @@ class IRLConfig:
     """... and every gradient component is smaller than this."""
     init: tuple[float, float, float, float] = PUBLISHED_INIT
     """Starting (c, A, w, k) in cells."""
+    stop_rule: str = "published"
+    """``"published"``: after each step, the log-likelihood change and the raw gradient are
+    tested. ``"projected"``: before each step, the change and the gradient left once the
+    components that push a clamped parameter further out are removed
+    (:func:`projected_gradient`); a parameter held on its clamp with its gradient still pushing
+    out (k at 0 with dL/dk > 0) then no longer keeps the run going to ``max_iterations`` with
+    nothing left to gain. The run stops at the theta that met the rule."""
     adam_betas: tuple[float, float] = (0.9, 0.999)
     """Adam's moment decay rates (torch defaults)."""
     adam_eps: float = 1e-8
@@ -122,8 +132,10 @@ class IRLConfig:
     """Relative part of that test (numpy.allclose's default, as in the public code)."""
     min_mass: float = 0.05
     """State visitation is propagated until less probability mass than this remains."""
-    lethal_cost: float = 99.0
-    """Costmap cells at or above this cost are obstacles (Eq. 5.18)."""
+
+    def __post_init__(self) -> None:
+        if self.stop_rule not in STOP_RULES:
+            raise ValueError(f"stop_rule must be one of {STOP_RULES}, got {self.stop_rule!r}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -386,10 +398,29 @@ class IRLResult:
     """Wall time of the run (grouping, features and optimisation)."""
 
 
+def projected_gradient(theta: np.ndarray, gradient: np.ndarray) -> np.ndarray:
+    """dL/dtheta with the components that push a clamped parameter further out of its range
+    (c, A, k > 0 or w < 0) set to zero: what is left is what the optimiser can still use."""
+    g = np.asarray(gradient, float).copy()
+    upper = np.array([True, True, False, True])  # c, A, k <= 0; w >= 0
+    at_bound = np.asarray(theta, float) == 0.0
+    g[at_bound & upper & (g > 0)] = 0.0
+    g[at_bound & ~upper & (g < 0)] = 0.0
+    return g
+
+
 def _clamp(theta: np.ndarray) -> np.ndarray:
     """Valid ranges of the published code: c, A, k <= 0 and w >= 0."""
     return np.array(
         [min(theta[0], 0.0), min(theta[1], 0.0), max(theta[2], 0.0), min(theta[3], 0.0)]
+    )
+
+
+def _converged(ev: Evaluation, prev_ll: float, gradient: np.ndarray, config: IRLConfig) -> bool:
+    """The stopping rule: log-likelihood change < ll_tol and every |gradient| < grad_tol."""
+    return bool(
+        abs(ev.log_likelihood - prev_ll) < config.ll_tol
+        and np.max(np.abs(gradient)) < config.grad_tol
     )
 
 
@@ -416,11 +447,18 @@ def maxent_irl(
     potentials: Sequence[np.ndarray | None] | None = None
     lls, grads, thetas = [], [], []
     prev_ll, converged = -np.inf, False
+    projected = config.stop_rule == "projected"
     for step in range(config.max_iterations):
         ev = evaluate(theta=theta, groups=groups, config=config, potentials=potentials)
         potentials = ev.values
         if callback is not None:
             callback(step, theta.copy(), ev)
+        if projected and _converged(ev, prev_ll, projected_gradient(theta, ev.gradient), config):
+            lls.append(ev.log_likelihood)
+            grads.append(ev.gradient)
+            thetas.append(theta)  # no step taken: theta stays the one that met the rule
+            converged = True
+            break
         # Adam on the loss -L with L2 added to the gradient (torch.optim.Adam semantics).
         g = -ev.gradient + config.weight_decay * lr * theta
         t += 1
@@ -434,10 +472,7 @@ def maxent_irl(
         lls.append(ev.log_likelihood)
         grads.append(ev.gradient)
         thetas.append(theta)
-        if (
-            abs(ev.log_likelihood - prev_ll) < config.ll_tol
-            and np.max(np.abs(ev.gradient)) < config.grad_tol
-        ):
+        if not projected and _converged(ev, prev_ll, ev.gradient, config):
             converged = True
             break
         prev_ll = ev.log_likelihood

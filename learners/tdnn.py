@@ -37,6 +37,7 @@ from canny_twin.learners.force_filters import (
     StreamingForceFilter,
     episode_bounds,
 )
+from canny_twin.learners.seeding import seed_everything
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -144,11 +145,6 @@ def windows(
     return x[idx].reshape(n, -1)
 
 
-def _seed_everything(seed: int) -> None:
-    torch.manual_seed(seed)
-    np.random.seed(seed)  # noqa: NPY002 (one seeding block, cleanrl style)
-
-
 @dataclass
 class TrainResult:
     """What :func:`train_tdnn` returns besides the filter."""
@@ -175,7 +171,7 @@ def train_tdnn(
 ) -> tuple[TDNNFilter, TrainResult]:
     """Train the TDNN on ``train`` (Eq. 3.30-3.31), keeping the epoch best on ``val``."""
     config = config or TDNNConfig()
-    _seed_everything(config.seed)
+    seed_everything(config.seed)
     threads = torch.get_num_threads()
     torch.set_num_threads(config.threads)
     try:

@@ -227,3 +227,31 @@ def test_the_occlusion_measure_sees_the_wall_in_front_of_the_follow_camera() -> 
     cover, visible, std = view(env)
     env.close()
     assert cover > 0.03 and visible < 0.5 and std < 20.0
+
+
+# --- pure hooks ---------------------------------------------------------------------------------
+def _world_state(env) -> tuple:
+    twin = env.unwrapped.twin
+    return (twin.data.time, twin.data.qpos.copy(), twin.data.qvel.copy(), twin._noise_row,
+            twin.rng.bit_generator.state["state"]["state"])  # fmt: skip
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_observation_reward_and_info_hooks_only_compute(env_id: str) -> None:
+    """After a step, _get_obs, _get_rew and _get_info change nothing (physics, sensor noise,
+    generators) and give the same values when called again: the step's state changes all
+    happen in _actuate."""
+    env = gym.make(env_id).unwrapped
+    env.reset(seed=0)
+    action = np.array([0.2, 0.1, 0.3])
+    env.step(action)
+    before = _world_state(env)
+    command = env._command(action)
+    first = (env._get_obs(), env._get_rew(command), env._terminated(), env._get_info())
+    second = (env._get_obs(), env._get_rew(command), env._terminated(), env._get_info())
+    after = _world_state(env)
+    assert before[0] == after[0] and before[3:] == after[3:]
+    np.testing.assert_array_equal(before[1], after[1])
+    np.testing.assert_array_equal(before[2], after[2])
+    assert data_equivalence(first, second)
+    env.close()

@@ -7,8 +7,7 @@ import pytest
 
 from canny_twin.learners import grid_mdp
 from canny_twin.learners import maxent_irl as mi
-from canny_twin.scenes import hallway as H
-from canny_twin.scenes import passing
+from canny_twin.scenes import hallway, passing
 from canny_twin.scenes.people import Participant
 from canny_twin.studies import interaction as social
 
@@ -17,9 +16,11 @@ PERSON = Participant("t", 0.8, 1, 0.03, 25.0, 0.66)
 
 @pytest.fixture(scope="module")
 def pushed() -> tuple[passing.HallwayScene, passing.PassRecord]:
-    lay = H.layout()
+    lay = hallway.layout()
     scene = passing.HallwayScene(lay, [PERSON])
-    start = H.cell_centre(H.CYCLE1_START_CELLS[1])  # 0.4 m left: towards the preferred side
+    start = hallway.cell_centre(
+        hallway.CYCLE1_START_CELLS[1]
+    )  # 0.4 m left: towards the preferred side
     return scene, passing.run_pass(scene, np.stack([start, lay.goal_xy]))
 
 
@@ -34,17 +35,17 @@ def test_pushed_run_deviates_from_its_collision_course(pushed) -> None:
 def test_grid_demonstration_is_8_connected_and_valid(pushed) -> None:
     scene, rec = pushed
     lay = scene.layout
-    cells = passing.to_grid_path(rec.xy, free=scene.free, start=H.CYCLE1_START_CELLS[1],
+    cells = passing.to_grid_path(rec.xy, free=scene.free, start=hallway.CYCLE1_START_CELLS[1],
                            goal=lay.goal_cell)  # fmt: skip
     steps = np.abs(np.diff(cells, axis=0))
     assert steps.max() == 1 and (steps.sum(axis=1) >= 1).all()
-    assert tuple(cells[0]) == H.CYCLE1_START_CELLS[1] and tuple(cells[-1]) == lay.goal_cell
+    assert tuple(cells[0]) == hallway.CYCLE1_START_CELLS[1] and tuple(cells[-1]) == lay.goal_cell
     grid_mdp.path_actions(cells)
     mi.validate_demo(mi.GridDemo(path=cells, people=np.array(lay.people_cells)), free=scene.free)
 
 
 def test_grid_path_fills_jumps_and_leaves_walls() -> None:
-    free = H.hallway_grid(H.layout())
+    free = hallway.hallway_grid(hallway.layout())
     xy = np.array([[1.9, 0.05], [0.0, 5.0], [-4.4, 0.05]])  # a jump through the wall
     cells = passing.to_grid_path(xy, free=free, start=(85, 26), goal=(22, 26))
     assert np.abs(np.diff(cells, axis=0)).max() == 1
@@ -52,27 +53,27 @@ def test_grid_path_fills_jumps_and_leaves_walls() -> None:
 
 
 def test_hallway_grid_matches_the_study_costmap_band() -> None:
-    free = H.hallway_grid(H.layout())
-    assert free.shape == H.GRID_SHAPE
+    free = hallway.hallway_grid(hallway.layout())
+    assert free.shape == hallway.GRID_SHAPE
     column = np.flatnonzero(free[52])
     assert (column.min(), column.max()) == (12, 41)  # the study's lethal band: j <= 11, >= 42
-    for cell in (*H.CYCLE1_START_CELLS, H.START_CELL, H.GOAL_CELL):
+    for cell in (*hallway.CYCLE1_START_CELLS, hallway.START_CELL, hallway.GOAL_CELL):
         assert free[cell]
-    narrowed = H.hallway_grid(H.layout("obstacle"))
+    narrowed = hallway.hallway_grid(hallway.layout("obstacle"))
     assert narrowed[52].sum() < free[52].sum() / 2
 
 
 def test_obstacle_avoidance_path_passes_close() -> None:
-    lay = H.layout()
-    cells = social.obstacle_avoidance_path(lay, H.hallway_grid(lay))
-    d = social.min_dist(H.cell_centre(cells), lay.people_xy)
+    lay = hallway.layout()
+    cells = social.obstacle_avoidance_path(lay, hallway.hallway_grid(lay))
+    d = social.min_dist(hallway.cell_centre(cells), lay.people_xy)
     assert social.PERSON_INFLATION <= d < social.PERSON_INFLATION + 0.15
 
 
 def test_ground_truth_force_source_still_reaches_the_goal(pushed) -> None:
     scene, _ = pushed
     lay = scene.layout
-    start = H.cell_centre(H.CYCLE1_START_CELLS[1])
+    start = hallway.cell_centre(hallway.CYCLE1_START_CELLS[1])
     rec = passing.run_pass(scene, np.stack([start, lay.goal_xy]), force_source="contact")
     assert rec.reached and rec.pushes >= 1
     assert social.min_dist(rec.xy, lay.people_xy) > 0.55
@@ -92,9 +93,16 @@ def test_reset_into_a_person_or_wall_raises(pushed) -> None:
 
 def test_scene_with_a_person_at_the_origin_settles_cleanly() -> None:
     # the twin settles its rest state at the origin: people there must not be in the way
-    lay = H.HallwayLayout(people_cells=(tuple(H.world_to_cell([0.0, 0.0])),))
+    lay = hallway.HallwayLayout(people_cells=(tuple(hallway.world_to_cell([0.0, 0.0])),))
     scene = passing.HallwayScene(lay, [PERSON])
     scene.reset(lay.start_xy)
     assert scene.twin.data.xmat[scene.twin.ids.base_body][8] > 0.999
     assert np.abs(scene.twin.data.qvel).max() < 0.5
     assert not scene.twin.warnings()
+
+
+def test_cycle1_starts_lie_the_start_offset_either_side_of_the_centre_line() -> None:
+    right, left = (hallway.cell_centre(np.array(c)) for c in hallway.CYCLE1_START_CELLS)
+    centre = hallway.cell_centre(np.array(hallway.layout().start_cell))
+    np.testing.assert_allclose(left - centre, [0.0, hallway.CYCLE1_START_OFFSET], atol=1e-12)
+    np.testing.assert_allclose(right - centre, [0.0, -hallway.CYCLE1_START_OFFSET], atol=1e-12)

@@ -202,3 +202,21 @@ def test_irl_on_the_26_real_demonstrations_recovers_the_published_parameters(rea
     assert result.converged
     np.testing.assert_allclose(result.theta, mi.PUBLISHED_PASSING_2, rtol=0.01)
     assert result.params.personal_width_m == pytest.approx(0.546, abs=0.005)
+
+
+def test_the_projected_stopping_rule_ends_where_only_clamped_components_push():
+    config = mi.IRLConfig(max_iterations=400, stop_rule="projected")
+    result = mi.maxent_irl(free=_corridor(), demos=_demos(), config=config)
+    assert result.converged and result.iterations < config.max_iterations
+    change = abs(result.log_likelihood[-1] - result.log_likelihood[-2])
+    projected = mi.projected_gradient(result.theta, result.gradients[-1])
+    assert change < config.ll_tol and np.max(np.abs(projected)) < config.grad_tol
+    np.testing.assert_array_equal(result.theta, result.thetas[-1])  # stopped before stepping
+    with pytest.raises(ValueError, match="stop_rule"):
+        mi.IRLConfig(stop_rule="early")
+
+
+def test_projected_gradient_drops_only_components_pushing_out_of_range():
+    theta = np.array([0.0, -1.0, 0.0, 0.0])  # c and k on their clamp at 0, w at its bound 0
+    g = mi.projected_gradient(theta, np.array([2.0, 3.0, -4.0, -5.0]))
+    np.testing.assert_array_equal(g, [0.0, 3.0, 0.0, -5.0])

@@ -95,6 +95,22 @@ def test_drive_actuators_push_along_the_wheel_tangents(model):
         )
 
 
+def test_drive_servos_act_at_the_wheel_contacts_with_the_documented_gain(model):
+    for name, site in zip(C.DRIVE_ACTUATORS, C.WHEEL_CONTACT_SITES, strict=True):
+        act = _id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+        assert model.actuator_trntype[act] == mujoco.mjtTrn.mjTRN_SITE
+        assert model.actuator_trnid[act][0] == _id(model, mujoco.mjtObj.mjOBJ_SITE, site)
+        assert model.actuator_gainprm[act][0] == pytest.approx(C.DRIVE_KV)  # velocity servo kv
+
+
+def test_leds_ring_the_shell_at_led_height():
+    from canny_twin.robot.twin import CannyTwin
+
+    twin = CannyTwin()
+    z = twin.data.geom_xpos[twin.ids.led_geoms, 2]
+    np.testing.assert_allclose(z, C.LED_HEIGHT, atol=5e-3)  # at rest on the settled mount
+
+
 @pytest.mark.parametrize("floor", list(FLOORS))
 def test_floor_sets_contact_softness_and_traction(floor):
     model = build_model(floor=floor)

@@ -7,19 +7,21 @@ import math
 import numpy as np
 import pytest
 
-from canny_twin.scenes import hallway as H
-from canny_twin.scenes import people as P
+from canny_twin.scenes import hallway
+from canny_twin.scenes import people as people_model
 from canny_twin.scenes.passing import HallwayScene
 
-PUSHER = P.Participant("t", 0.8, 1, 0.03, 25.0, 0.66)
+PUSHER = people_model.Participant("t", 0.8, 1, 0.03, 25.0, 0.66)
 
 
 @pytest.fixture(scope="module")
 def scene() -> HallwayScene:
-    return HallwayScene(H.layout(), [PUSHER])
+    return HallwayScene(hallway.layout(), [PUSHER])
 
 
-def _hold(scene: HallwayScene, rel: tuple[float, float], steps: int = 60) -> list[P.PushEvent]:
+def _hold(
+    scene: HallwayScene, rel: tuple[float, float], steps: int = 60
+) -> list[people_model.PushEvent]:
     person = scene.people[0]
     scene.reset(person.xy + np.array(rel))
     events = []
@@ -54,34 +56,34 @@ def test_comfortable_robot_is_left_alone(scene) -> None:
 
 
 def test_rest_pose_is_the_zero_pose() -> None:
-    assert P._fk(P.REST_POSE)[2] < -0.55  # hanging below the shoulder
-    q = P._ik(np.array([0.45, 0.1, -0.3]))
-    np.testing.assert_allclose(P._fk(q), [0.45, 0.1, -0.3], atol=1e-9)
+    assert people_model._fk(people_model.REST_POSE)[2] < -0.55  # hanging below the shoulder
+    q = people_model._ik(np.array([0.45, 0.1, -0.3]))
+    np.testing.assert_allclose(people_model._fk(q), [0.45, 0.1, -0.3], atol=1e-9)
 
 
 def test_population_is_reproducible_and_has_study_size() -> None:
-    assert len(P.study_population()) == P.STUDY_SIZE
-    assert P.random_population(5, seed=1) == P.random_population(5, seed=1)
-    assert P.random_population(5, seed=1) != P.random_population(5, seed=2)
+    assert len(people_model.study_population()) == people_model.STUDY_SIZE
+    assert people_model.random_population(5, seed=1) == people_model.random_population(5, seed=1)
+    assert people_model.random_population(5, seed=1) != people_model.random_population(5, seed=2)
 
 
 def test_bad_preferences_raise() -> None:
     with pytest.raises(ValueError):
-        P.Participant("x", 0.8, 0, 0.03, 25.0, 0.6)
+        people_model.Participant("x", 0.8, 0, 0.03, 25.0, 0.6)
     with pytest.raises(ValueError):
-        P.Participant("x", 0.8, 1, 0.03, 25.0, 2.0)
+        people_model.Participant("x", 0.8, 1, 0.03, 25.0, 2.0)
 
 
 def test_preferred_path_passes_at_the_preferred_distance_on_the_preferred_side() -> None:
-    lay = H.layout()
-    path = P.preferred_path(
+    lay = hallway.layout()
+    path = people_model.preferred_path(
         PUSHER, person_xy=lay.people_xy[0], start_xy=lay.start_xy, goal_xy=lay.goal_xy
     )
     d = np.linalg.norm(path - lay.people_xy[0], axis=1)
     assert d.min() == pytest.approx(PUSHER.preferred_distance_m, abs=0.01)
     assert path[np.argmin(d), 1] > lay.people_xy[0, 1]  # left of a person facing +x is +y
     assert math.isinf(
-        P.predicted_distance(
+        people_model.predicted_distance(
             lay.start_xy + [5, 0],
             lay.people_xy[0],
             course=np.array([-1.0, 0]),

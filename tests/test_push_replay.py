@@ -8,7 +8,7 @@ from canny_twin.learners import grid_mdp
 from canny_twin.learners import maxent_irl as mi
 from canny_twin.replay.push import write_push_replay
 from canny_twin.replay.recorder import read_entity_paths
-from canny_twin.scenes import hallway as H
+from canny_twin.scenes import hallway
 from canny_twin.scenes.people import Participant
 from canny_twin.studies import interaction as social
 
@@ -17,8 +17,8 @@ PERSON = Participant("t", 0.8, 1, 0.03, 25.0, 0.66)
 
 def _result() -> social.ParticipantResult:
     """A participant result without the (slow) cycles: straight demos, the published start."""
-    lay = H.layout()
-    free = H.hallway_grid(lay)
+    lay = hallway.layout()
+    free = hallway.hallway_grid(lay)
     theta = np.array(mi.PUBLISHED_INIT)
     sol = mi.solve_policy(theta=theta, free=free, start=lay.start_cell, goal=lay.goal_cell,
                           people=np.array(lay.people_cells))  # fmt: skip

@@ -62,3 +62,12 @@ def test_bad_seed_and_category_raise() -> None:
         generate_room(-1)
     with pytest.raises(ValueError, match="category"):
         generate_room(0, category="garage")
+
+
+def test_a_collision_is_perceived_strictly_above_the_threshold():
+    from canny_twin.scenes.rooms import FORCE_THRESHOLD, perceives_collision
+
+    assert FORCE_THRESHOLD == 50.0
+    assert not perceives_collision([30.0, 40.0, 0.0, 9.0, 9.0, 9.0])  # |F| = 50 N, torques ignored
+    assert perceives_collision([30.0, 40.0, 0.5, 0.0, 0.0, 0.0])
+    assert perceives_collision([0.0, 0.0, -21.0], threshold=20.0)

@@ -33,10 +33,10 @@ File format (HDF5, ``format = "canny-collisions/1"``)::
     attrs: format, seed, config (JSON)
 
 Beside it ``manifest.json`` holds the seed, the configuration, package versions, counts and the
-file's sha256. Every file is written to ``<name>.tmp`` and renamed, so an interrupted run never
-leaves a file that looks complete; per-room shards (``shards/room_<seed>.h5``) make a restarted
-run continue where it stopped. The same seed and configuration give the same bytes.
-"""
+file's sha256. Every file is written to a temporary name beside it and renamed
+(:mod:`canny_twin.atomic`), so an interrupted run never leaves a file that looks complete; per-room
+shards (``shards/room_<seed>.h5``) make a restarted run continue where it stopped. The same seed and
+configuration give the same bytes."""
 
 from __future__ import annotations
 
@@ -44,7 +44,6 @@ import dataclasses
 import json
 import math
 import multiprocessing
-import os
 import platform
 import time
 from collections.abc import Sequence
@@ -55,6 +54,7 @@ import h5py
 import mujoco
 import numpy as np
 
+from canny_twin.atomic import atomic_path, write_json
 from canny_twin.provenance import sha256
 from canny_twin.robot import constants as C
 from canny_twin.robot.geometry import impact_point_hexagon
@@ -73,6 +73,7 @@ from canny_twin.scenes.rooms import (
     Room,
     RoomContact,
     generate_room,
+    perceives_collision,
     split_seeds,
 )
 
@@ -248,11 +249,8 @@ def perceived_impact(
     if mode == "hexagon":
         hit = impact_point_hexagon(ft[:3], ft[3:])
         if hit.valid:
-            d = twin.data
-            p = (
-                d.site_xpos[twin.ids.ft_site]
-                + d.xmat[twin.ids.tower_body].reshape(3, 3) @ hit.point
-            )
+            origin, rotation = twin.sensor_frame()
+            p = origin + rotation @ hit.point
             return np.array([p[0], p[1], yaw])
     radius = C.SHELL_CIRCUMRADIUS if mode == "circle" else None
     x, y, _ = impact_point(pose, ft, radius)
@@ -364,7 +362,7 @@ def drive_room(
     cmd = np.array([config.drive_speed, 0.0, 0.0])
     every = round(config.negative_interval / twin.control_dt)
     max_steps = round(config.max_run / twin.control_dt)
-    thr2 = config.force_threshold**2
+    threshold = config.force_threshold
     step, read = twin.step, twin.read
     # The base's recent planar poses (x, y, yaw), for near misses: a ring of two seconds.
     ring = 2 * every if config.near_miss is not None else 0
@@ -385,8 +383,7 @@ def drive_room(
                 history[k % ring] = twin.base_pose()
                 touched[k % ring] = contact(twin.data)[0]
             reading = read()
-            f = reading.ft
-            if f[0] * f[0] + f[1] * f[1] + f[2] * f[2] > thr2:
+            if perceives_collision(reading.ft, threshold):
                 pose = twin.base_pose()
                 if ring:
                     back = near_miss_back(history, k, ring, config.near_miss, rng)
@@ -449,8 +446,7 @@ def _room_shard(args: tuple[int, int, CollisionConfig, int, str]) -> str:
     occ = occupancy_map(room, grid, n_poses=config.map_poses)
     gt = ground_truth_map(room, grid)
     examples = drive_room(room, config, budget, seed=seed)
-    tmp = Path(path + ".tmp")
-    with h5py.File(tmp, "w", track_order=True) as f:
+    with atomic_path(path) as tmp, h5py.File(tmp, "w", track_order=True) as f:
         f.attrs["format"] = FORMAT + "-shard"
         f.attrs["config"] = config.to_json()
         f.attrs["seed"] = seed
@@ -460,7 +456,6 @@ def _room_shard(args: tuple[int, int, CollisionConfig, int, str]) -> str:
             ex.create_dataset(key, data=value, track_times=False)
         _write_maps(f.create_group("maps", track_order=True), room, grid, occ, gt)
         f.attrs["wall_s"] = 0.0  # not stored: wall time would break same-seed-same-bytes
-    os.replace(tmp, path)
     return f"room {room_seed}: {budget} examples in {time.perf_counter() - t0:.1f} s"
 
 
@@ -516,9 +511,8 @@ def generate_dataset(
                 log(_room_shard(job))
     generation_s = time.perf_counter() - t0
     path = out / "collisions.h5"
-    tmp = out / "collisions.h5.tmp"
     counts = {"examples": 0, "positives": 0}
-    with h5py.File(tmp, "w", track_order=True) as f:
+    with atomic_path(path) as tmp, h5py.File(tmp, "w", track_order=True) as f:
         f.attrs["format"] = FORMAT
         f.attrs["seed"] = seed
         f.attrs["config"] = config.to_json()
@@ -537,7 +531,6 @@ def generate_dataset(
         counts["positives_with_gt_contact"] = int(
             (ex["label"][()].astype(bool) & ex["gt_contact"][()].astype(bool)).sum()
         )
-    os.replace(tmp, path)
     manifest = {
         "format": FORMAT,
         "file": path.name,
@@ -550,9 +543,7 @@ def generate_dataset(
         "generator": GENERATOR,
         "generation_s_this_run": round(generation_s, 2),
     }
-    mtmp = out / "manifest.json.tmp"
-    mtmp.write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
-    os.replace(mtmp, out / "manifest.json")
+    write_json(out / "manifest.json", manifest)
     return path
 
 

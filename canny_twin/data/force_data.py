@@ -30,10 +30,10 @@ sha256 and size of the ``.h5``, frame count and statistics.
 
 Reproducible: each set's seed derives from the suite seed and the set's name, each episode's from
 (set seed, episode index); HDF5 is written without timestamps, so the same seed gives the same
-bytes. Atomic: the file is written as ``<set>.h5.tmp`` and renamed, and the manifest is written
-last, so a file without a verifying manifest is never taken as complete. Resumable by set: a
-suite run skips the sets whose file and manifest exist and verify, and regenerates any other set
-from its start (a set takes seconds, so finer resumption would not pay).
+bytes. Atomic: the file is written under a temporary name and renamed (:mod:`canny_twin.atomic`),
+and the manifest is written last, so a file without a verifying manifest is never taken as complete.
+Resumable by set: a suite run skips the sets whose file and manifest exist and verify, and
+regenerates any other set from its start (a set takes seconds, so finer resumption would not pay).
 """
 
 from __future__ import annotations
@@ -55,6 +55,7 @@ from typing import Any
 
 import numpy as np
 
+from canny_twin.atomic import atomic_path, write_json
 from canny_twin.cli_args import (
     make_folder,
     name_list,
@@ -73,7 +74,7 @@ from canny_twin.data.force_format import (  # noqa: F401 (load, ForceDataset: re
 )
 from canny_twin.robot import constants as C
 from canny_twin.robot.floors import Floor, get_floor
-from canny_twin.scenes.force_stick import PressConfig
+from canny_twin.scenes.force_stick import TIP_BUDGET_MOTION, TIP_BUDGET_REST, PressConfig
 
 RATE_HZ = round(C.CONTROL_HZ)
 EPISODE_FRAMES = (1500, 3000)  # 30 to 60 s
@@ -111,7 +112,7 @@ def _press(
         idle_s=idle,
         peak_force=peak,
         top_share=top_share,
-        tip_budget=0.55 if moving else 0.7,
+        tip_budget=TIP_BUDGET_MOTION if moving else TIP_BUDGET_REST,
     )
 
 
@@ -338,7 +339,6 @@ def _versions() -> dict[str, str]:
 
 
 def _configuration(spec: ForceSet, floor: Floor) -> dict[str, Any]:
-    from canny_twin.envs import force as fenv
     from canny_twin.robot.sensors import SensorNoise
     from canny_twin.scenes import force_stick as fs
 
@@ -358,7 +358,7 @@ def _configuration(spec: ForceSet, floor: Floor) -> dict[str, Any]:
             "solref": list(fs.TIP_SOLREF),
             "max_force": fs.MAX_PUSH_FORCE,
         },
-        "teleop": {"max_lin_vel": fenv.TELEOP_MAX_LIN_VEL, "max_ang_vel": fenv.TELEOP_MAX_ANG_VEL},
+        "teleop": {"max_lin_vel": C.TELEOP_MAX_LIN_VEL, "max_ang_vel": C.TELEOP_MAX_ANG_VEL},
         "episode_frames": list(EPISODE_FRAMES),
         "rate_hz": RATE_HZ,
         "thesis_table_3_1": spec.thesis,
@@ -391,7 +391,6 @@ def _generate(
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{spec.name}.h5"
     mpath = manifest_path(path)
-    tmp = path.with_name(path.name + ".tmp")
     mpath.unlink(missing_ok=True)  # no stale manifest may vouch for a new file
     start = time.perf_counter()
     arrays, facts = _record(spec, floor, seed, report)
@@ -405,8 +404,8 @@ def _generate(
         "rate_hz": RATE_HZ,
         "episodes": facts["episodes"],
     }
-    _write_h5(tmp, arrays, attrs)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        _write_h5(tmp, arrays, attrs)
     manifest = {
         "format": FORMAT,
         "file": path.name,
@@ -420,9 +419,7 @@ def _generate(
         "versions": _versions(),
         "generation_s": round(time.perf_counter() - start, 3),
     }
-    mtmp = mpath.with_name(mpath.name + ".tmp")
-    mtmp.write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
-    os.replace(mtmp, mpath)  # last: the set is complete from here on
+    write_json(mpath, manifest)  # last: the set is complete from here on
     return manifest
 
 

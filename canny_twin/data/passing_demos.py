@@ -22,6 +22,8 @@ import numpy as np
 
 ENV_VAR = "CANNY_PASSING_DEMOS"
 CYCLES = ("passing_1", "passing_2")
+#: Costmap cost at and above which a cell is an obstacle (Eq. 5.18's S_o; ROS' inscribed 99).
+LETHAL_COST = 99.0
 _REPO_ROOT = Path(__file__).resolve().parents[2]
 _DEFAULT = _REPO_ROOT.parent / "shared" / "data" / "passing-demos" / "passing_demos.json"
 
@@ -44,8 +46,9 @@ class Costmap:
     def shape(self) -> tuple[int, int]:
         return int(self.cost.shape[0]), int(self.cost.shape[1])
 
-    def free(self, *, lethal: float = 99.0) -> np.ndarray:
-        """Cells the planner may enter: cost below ``lethal`` (the map is already inflated)."""
+    def free(self, *, lethal: float = LETHAL_COST) -> np.ndarray:
+        """Cells the planner may enter, the complement of Eq. 5.18's obstacle states S_o: cost
+        below ``lethal`` (the map is already inflated). The one place the rule is written."""
         return self.cost < lethal
 
     def cell_centres(self, cells: np.ndarray) -> np.ndarray:

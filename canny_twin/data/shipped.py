@@ -20,11 +20,11 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
-import os
 import shutil
 from pathlib import Path
 from typing import Any
 
+from canny_twin.atomic import atomic_path, write_json
 from canny_twin.provenance import REPO, provenance, sha256
 
 MODELS_DIR = REPO / "models"
@@ -109,9 +109,8 @@ def publish(
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     target = root / f"{name}{Path(source).suffix}"
-    tmp = target.with_name(target.name + ".tmp")
-    shutil.copyfile(source, tmp)
-    os.replace(tmp, target)
+    with atomic_path(target) as tmp:
+        shutil.copyfile(source, tmp)
     info = {
         "name": name,
         "file": target.name,
@@ -126,7 +125,5 @@ def publish(
         **(provenance() if trained_with is None else trained_with),
     }
     path = manifest_path(name, root)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
-    os.replace(tmp, path)
+    write_json(path, info)
     return path

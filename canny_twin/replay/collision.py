@@ -32,6 +32,7 @@ from canny_twin.data.collision_data import (
     FORCE_THRESHOLD,
     CollisionConfig,
     free_points,
+    perceives_collision,
     stop_and_perceive,
 )
 from canny_twin.robot import constants as C
@@ -163,7 +164,7 @@ def write_collision_replay(
                 pose = twin.base_pose()
                 trail.append(np.r_[pose[:2], EVENT_HEIGHT])
                 force = float(math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]))
-                hit = force > force_threshold
+                hit = perceives_collision(f, force_threshold)
                 if hit:  # stop, average the ringing reading, as drive_room does
                     events["collision"].append(stop_and_perceive(twin, reading, config))
                 elif k % every == 0:

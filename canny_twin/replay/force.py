@@ -122,9 +122,7 @@ def write_force_replay(
         for _ in range(frames):
             obs, _, tipped, _, info = env.step(teleop(info["pose"]) if motion else zero)
             ft, imu = obs[:6].astype(np.float64), obs[6:].astype(np.float64)
-            data = twin.data
-            rot = data.xmat[ids.tower_body].reshape(3, 3)  # the F/T frame (ForceStick.ground_truth)
-            origin = data.site_xpos[ids.ft_site]
+            origin, rot = twin.sensor_frame()  # the frame of the reading and the ground truth
             true = np.asarray(info["wrench"], dtype=np.float64)
             contact = bool(info["contact"])
             contact_frames += contact
@@ -154,7 +152,7 @@ def write_force_replay(
             }
             scalars.update({f"contact/{name}": p for name, p in probs.items()})
             rec.log_step(
-                data,
+                twin.data,
                 scalars=scalars,
                 arrows=arrows,
                 geom_colors=dict(zip(ids.led_geoms.tolist(), led_colors(led_force), strict=True)),

@@ -29,8 +29,7 @@ import numpy as np
 
 from canny_twin.learners import grid_mdp
 from canny_twin.learners import maxent_irl as mi
-from canny_twin.scenes import hallway as H
-from canny_twin.scenes import passing
+from canny_twin.scenes import hallway, passing
 from canny_twin.scenes.navigation import ForceSource
 from canny_twin.scenes.people import Participant, get_participant
 from canny_twin.studies import interaction as social
@@ -75,30 +74,9 @@ def contact_points(scene: passing.HallwayScene) -> tuple[np.ndarray, np.ndarray]
     return np.array(points), np.array(forces)
 
 
-def write_push_replay(
-    path: str | Path,
-    *,
-    participant: str | int | Participant | None = 0,
-    seed: int = 0,
-    result: social.ParticipantResult | None = None,
-    force_source: ForceSource = "ft",
-    max_time: float = 40.0,
-) -> Path:
-    """Record ``participant``'s cycle-2 pushed run with the learned layers to ``path`` (.rrd).
-
-    ``result`` is the participant's :func:`~canny_twin.studies.interaction.run_participant`
-    outcome (computed here with ``seed`` when omitted); the replayed run drives the first path
-    sampled from the cycle-1 policy, as cycle 2 does, for at most ``max_time`` seconds.
-    """
-    import rerun as rr
-
-    from canny_twin.replay.recorder import ReplayRecorder
-
-    person = get_participant(participant if result is None else result.participant)
-    lay = H.layout("one_person")
-    scene = passing.HallwayScene(lay, [person])
-    if result is None:
-        result = social.run_participant(person, seed=seed, scene=scene, force_source=force_source)
+def _policy_and_route(result, scene: passing.HallwayScene, lay, seed: int):
+    """The final learned policy, and the route the replay drives: a path sampled from the
+    cycle-1 policy as cycle 2 does (else the first learned path, else the straight line)."""
     people = np.array(lay.people_cells)
     theta = result.theta2 if result.theta2 is not None else np.array(mi.PUBLISHED_INIT)
     sol = mi.solve_policy(
@@ -118,45 +96,78 @@ def write_push_replay(
         route = passing.grid_to_world_path(result.learned_paths[0])
     else:
         route = np.stack([lay.start_xy, lay.goal_xy])
+    return sol, route
 
+
+def _log_static_layers(log, scene: passing.HallwayScene, sol, result) -> None:
+    """The learned reward and policy under the hallway, and the demonstrated, learned,
+    most likely and preferred paths, as static layers of the recording ``log``."""
+    import rerun as rr
+
+    free = np.argwhere(scene.free)
+    xy = hallway.cell_centre(free)
+    reward = sol.state_reward[free[:, 0], free[:, 1]]
+    visits = sol.visitation[free[:, 0], free[:, 1]]
+    for name, values, cmap, gamma in (
+        ("reward", reward, "viridis", 1.0),
+        ("policy", visits, "magma", 0.5),
+    ):
+        log.log(
+            f"world/map/{name}",
+            rr.Points3D(
+                _strip(xy, LAYER_HEIGHTS[name]),
+                colors=_colors(values, cmap, gamma=gamma),
+                radii=hallway.GRID_RESOLUTION / 2,
+            ),  # fmt: skip
+            static=True,
+        )
+    z = LAYER_HEIGHTS["paths"]
+    for c, demos in ((1, result.demos1), (2, result.demos2)):
+        for k, cells in enumerate(demos):
+            log.log(f"world/paths/demos/cycle{c}_{k}",
+                    rr.LineStrips3D([_strip(hallway.cell_centre(cells), z)],
+                                    colors=[(40, 220, 40, 255)]), static=True)  # fmt: skip
+    if result.learned_paths:
+        strips = [_strip(passing.grid_to_world_path(c), z) for c in result.learned_paths]
+        log.log("world/paths/learned", rr.LineStrips3D(strips, colors=[(0, 190, 255, 160)]),
+                static=True)  # fmt: skip
+    if result.learned_mode is not None:
+        mode = _strip(passing.grid_to_world_path(result.learned_mode), z)
+        log.log("world/paths/learned_mode", rr.LineStrips3D([mode], colors=[(0, 90, 255, 255)],
+                radii=0.015), static=True)  # fmt: skip
+    if result.preferred_xy is not None:
+        log.log("world/paths/preferred", rr.LineStrips3D([_strip(result.preferred_xy, z)],
+                colors=[(255, 140, 0, 255)]), static=True)  # fmt: skip
+
+
+def write_push_replay(
+    path: str | Path,
+    *,
+    participant: str | int | Participant | None = 0,
+    seed: int = 0,
+    result: social.ParticipantResult | None = None,
+    force_source: ForceSource = "ft",
+    max_time: float = 40.0,
+) -> Path:
+    """Record ``participant``'s cycle-2 pushed run with the learned layers to ``path`` (.rrd).
+
+    ``result`` is the participant's :func:`~canny_twin.studies.interaction.run_participant`
+    outcome (computed here with ``seed`` when omitted); the replayed run drives the first path
+    sampled from the cycle-1 policy, as cycle 2 does, for at most ``max_time`` seconds.
+    """
+    from canny_twin.replay.recorder import ReplayRecorder
+
+    person = get_participant(participant if result is None else result.participant)
+    lay = hallway.layout("one_person")
+    scene = passing.HallwayScene(lay, [person])
+    if result is None:
+        result = social.run_participant(person, seed=seed, scene=scene, force_source=force_source)
+    sol, route = _policy_and_route(result, scene, lay, seed)
     path = Path(path)
     trail: list[np.ndarray] = []
     with ReplayRecorder(scene.model, path, recording_name=f"push {person.id}") as rec:
-        log = rec._rec  # static map layers: the recorder logs only per-step extras itself
-        free = np.argwhere(scene.free)
-        xy = H.cell_centre(free)
-        reward = sol.state_reward[free[:, 0], free[:, 1]]
-        visits = sol.visitation[free[:, 0], free[:, 1]]
-        for name, values, cmap, gamma in (
-            ("reward", reward, "viridis", 1.0),
-            ("policy", visits, "magma", 0.5),
-        ):
-            log.log(
-                f"world/map/{name}",
-                rr.Points3D(
-                    _strip(xy, LAYER_HEIGHTS[name]),
-                    colors=_colors(values, cmap, gamma=gamma),
-                    radii=H.GRID_RESOLUTION / 2,
-                ),  # fmt: skip
-                static=True,
-            )
+        _log_static_layers(rec._rec, scene, sol, result)  # the recorder logs steps only
         z = LAYER_HEIGHTS["paths"]
-        for c, demos in ((1, result.demos1), (2, result.demos2)):
-            for k, cells in enumerate(demos):
-                log.log(f"world/paths/demos/cycle{c}_{k}",
-                        rr.LineStrips3D([_strip(H.cell_centre(cells), z)],
-                                        colors=[(40, 220, 40, 255)]), static=True)  # fmt: skip
-        if result.learned_paths:
-            strips = [_strip(passing.grid_to_world_path(c), z) for c in result.learned_paths]
-            log.log("world/paths/learned", rr.LineStrips3D(strips, colors=[(0, 190, 255, 160)]),
-                    static=True)  # fmt: skip
-        if result.learned_mode is not None:
-            mode = _strip(passing.grid_to_world_path(result.learned_mode), z)
-            log.log("world/paths/learned_mode", rr.LineStrips3D([mode], colors=[(0, 90, 255, 255)],
-                    radii=0.015), static=True)  # fmt: skip
-        if result.preferred_xy is not None:
-            log.log("world/paths/preferred", rr.LineStrips3D([_strip(result.preferred_xy, z)],
-                    colors=[(255, 140, 0, 255)]), static=True)  # fmt: skip
 
         def on_step(sc: passing.HallwayScene, hand: np.ndarray) -> None:
             pose = sc.twin.base_pose()

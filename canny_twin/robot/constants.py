@@ -44,6 +44,10 @@ MAX_LIN_VEL = 1.0
 MAX_ANG_VEL = 2.5
 MAX_LIN_ACC = 1.5  # m/s^2, ramp applied per control step
 MAX_ANG_ACC = 4.0  # rad/s^2
+# The joystick range of the thesis' experiments (Sec. 3.5.1: |v| <= 0.75 m/s, |omega| <= 1.5
+# rad/s): the action box of the force and push environments and the teleoperator's limits.
+TELEOP_MAX_LIN_VEL = 0.75
+TELEOP_MAX_ANG_VEL = 1.5
 DRIVE_KV = 1500.0  # N per (m/s) of rim-speed error: velocity servo gain of each wheel motor
 
 # --- Mounting tower and F/T sensor ---------------------------------------------------------------
@@ -65,9 +69,8 @@ SHELL_MASS = 10.0  # public planning code: 10 kg
 # 0.25-0.5 and 0.2-0.4 in friction tables). MuJoCo takes the larger of two geoms' values, so
 # both are set: its default of 1 is rubber on rubber and tilts the force of an oblique impact by
 # up to 45 deg off the surface normal, which is where collision examples take their heading
-# from. The hallway's walls and boxes (chapter 5, model.Box) keep MuJoCo's default, so chapter
-# 5's contacts are unchanged: in a one-off trial with 0.4 in model._add_box too (not kept),
-# `social_navigation.py --sections ppo` gave PPO success 0.00 instead of 1.00.
+# from. The hallway's walls and boxes (chapter 5, model.Box) keep MuJoCo's default: the push
+# study's figures (Table 5.1, the PPO baseline) were calibrated with it.
 CONTACT_FRICTION = 0.4
 # A flat face points forward: side faces have outward normals at 0, 60, ..., 300 degrees.
 SHELL_FACE_ANGLES = tuple(math.radians(60.0 * i) for i in range(6))

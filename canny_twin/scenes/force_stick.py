@@ -67,7 +67,7 @@ SUPPORT_INRADIUS = C.WHEEL_DISTANCE * math.cos(math.pi / 3.0)
 SUPPORT_EDGE_NORMALS = tuple(a + math.pi for a in C.WHEEL_ANGLES)  # opposite each wheel
 RESTORING_MOMENT = total_robot_mass() * C.GRAVITY * SUPPORT_INRADIUS  # N m
 TIP_BUDGET_REST = 0.7  # fraction of RESTORING_MOMENT a push may use at rest
-TIP_BUDGET_MOTION = 0.45  # in motion (the base's acceleration uses about a third)
+TIP_BUDGET_MOTION = 0.55  # in motion (the base's acceleration uses a part of the rest)
 
 _FACE_HALF_WIDTH = 0.5 * C.SHELL_CIRCUMRADIUS  # half the side length of the hexagon
 
@@ -217,6 +217,9 @@ class Press:
     """(3,) unit push direction (into the shell)."""
     depth: np.ndarray
     """(L,) target depth along ``direction`` per frame from ``start``, m (negative: away)."""
+    force: np.ndarray
+    """(L,) commanded press force per frame from ``start``, N (0 in approach and retreat): the
+    push in newtons, from which the depth of the press phase was derived."""
     point: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     """(3,) the planned impact point on the surface."""
     local: np.ndarray = field(init=False)
@@ -226,6 +229,8 @@ class Press:
 
     def __post_init__(self) -> None:
         depth = np.asarray(self.depth, dtype=float)
+        if np.shape(self.force) != depth.shape:
+            raise ValueError(f"Press.force {np.shape(self.force)} must match depth {depth.shape}")
         rate = np.gradient(depth, 1.0 / C.CONTROL_HZ) if len(depth) > 1 else np.zeros_like(depth)
         self.local = self.centre + depth[:, None] * self.direction
         self.local_rate = rate[:, None] * self.direction
@@ -330,6 +335,7 @@ def sample_press(
     approach = -gap * (1.0 - np.arange(1, n_app + 1) / n_app) ** 3
     retreat = -gap * _smoothstep(np.arange(1, n_ret + 1) / n_ret)
     depth = np.concatenate([approach, force / HAND_STIFFNESS, retreat])
+    commanded = np.concatenate([np.zeros(n_app), force, np.zeros(n_ret)])
     idle = round(_uniform(rng, config.idle_s) / dt)
     # The target depth is measured along the push from the touching tip centre.
     return Press(
@@ -337,6 +343,7 @@ def sample_press(
         centre=point + TIP_RADIUS * normal,
         direction=direction,
         depth=depth,
+        force=commanded,
         point=point,
     )
 
@@ -379,7 +386,6 @@ class ForceStick:
         self._dampers = np.array(dampers)
         self._tower, self._base, self._site = tower_body, base_body, ft_site
         self._base_qvel = base_qvel
-        self._home = np.array(STICK_HOME)
         self._rod = mujoco.mj_name2id(model, obj.mjOBJ_GEOM, STICK_ROD_GEOM)
 
     def _bind(self) -> None:

@@ -39,6 +39,8 @@ GRID_SHAPE = (100, 52)
 #: Start, goal and person cells of the study.
 START_CELL: Cell = (85, 26)
 CYCLE1_START_CELLS: tuple[Cell, Cell] = ((85, 22), (85, 30))  # 0.4 m right / left of centre
+#: Sideways offset of the cycle-1 starts from the centre line, m (the cells above, 4 cells apart).
+CYCLE1_START_OFFSET = 0.4
 GOAL_CELL: Cell = (22, 26)
 PERSON_CELL: Cell = (52, 26)
 #: Inflation radius of the planner's costmap (README: inflated by the robot radius 0.4 m).

@@ -84,6 +84,12 @@ class PathFollower:
     def goal(self) -> np.ndarray:
         return self.path[-1]
 
+    @property
+    def heading(self) -> float:
+        """Direction (rad) of the path segment the robot is on (after the last ``error``)."""
+        tan = self._tan[self._segment]
+        return math.atan2(float(tan[1]), float(tan[0]))
+
     def at_goal(self, xy: np.ndarray) -> bool:
         """Whether ``xy`` is within the goal tolerance of the path's end."""
         return float(np.linalg.norm(np.asarray(xy) - self.path[-1])) <= self.goal_tolerance
@@ -118,7 +124,27 @@ class PathFollower:
 
 
 @dataclass
-class FtForceFilter:
+class PlanarLowpass:
+    """First-order low-pass of a planar force at the control rate: the bandwidth the robot's
+    force controller sees (``cutoff_hz``), shared by both force sources."""
+
+    cutoff_hz: float = 2.0
+    dt: float = 1.0 / C.CONTROL_HZ
+
+    def __post_init__(self) -> None:
+        self._state = np.zeros(2)
+        self._alpha = 1.0 - math.exp(-2.0 * math.pi * self.cutoff_hz * self.dt)
+
+    def reset(self) -> None:
+        self._state = np.zeros(2)
+
+    def _smooth(self, planar: np.ndarray) -> np.ndarray:
+        self._state += self._alpha * (planar - self._state)
+        return self._state
+
+
+@dataclass
+class FtForceFilter(PlanarLowpass):
     """Planar interaction force from the F/T reading (the ``"ft"`` source).
 
     The tared reading (sensor frame) is rotated into the world plane; the shell's inertial force
@@ -128,49 +154,28 @@ class FtForceFilter:
     otherwise turn every base acceleration into a velocity command).
     """
 
-    cutoff_hz: float = 2.0
     deadband_n: float = 3.0
     shell_mass: float = C.SHELL_MASS
-    dt: float = 1.0 / C.CONTROL_HZ
-
-    def __post_init__(self) -> None:
-        self._state = np.zeros(2)
-        self._alpha = 1.0 - math.exp(-2.0 * math.pi * self.cutoff_hz * self.dt)
-
-    def reset(self) -> None:
-        self._state = np.zeros(2)
 
     def update_world(self, ft: np.ndarray, imu_acc: np.ndarray, rotation: np.ndarray) -> np.ndarray:
         """Filtered planar world force (2,) from one reading and the sensor's rotation."""
         force = rotation @ np.asarray(ft[:3], float)
         acc = rotation @ np.asarray(imu_acc, float)
-        planar = force[:2] + self.shell_mass * acc[:2]
-        self._state += self._alpha * (planar - self._state)
-        mag = float(np.linalg.norm(self._state))
+        state = self._smooth(force[:2] + self.shell_mass * acc[:2])
+        mag = float(np.linalg.norm(state))
         if mag <= self.deadband_n:
             return np.zeros(2)
-        return self._state * (1.0 - self.deadband_n / mag)
+        return state * (1.0 - self.deadband_n / mag)
 
 
 @dataclass
-class ContactForceFilter:
+class ContactForceFilter(PlanarLowpass):
     """The ``"contact"`` source's first-order low-pass of the ground-truth planar force, with
     the F/T path's cutoff (the bandwidth the robot's force controller sees either way)."""
 
-    cutoff_hz: float = 2.0
-    dt: float = 1.0 / C.CONTROL_HZ
-
-    def __post_init__(self) -> None:
-        self._state = np.zeros(2)
-        self._alpha = 1.0 - math.exp(-2.0 * math.pi * self.cutoff_hz * self.dt)
-
-    def reset(self) -> None:
-        self._state = np.zeros(2)
-
     def update(self, force_xy: np.ndarray) -> np.ndarray:
         """Filtered planar force (2,) after one ground-truth sample."""
-        self._state += self._alpha * (np.asarray(force_xy, float)[:2] - self._state)
-        return self._state.copy()
+        return self._smooth(np.asarray(force_xy, float)[:2]).copy()
 
 
 ForceSource = str | Callable[..., Any] | Any

@@ -25,7 +25,7 @@ from canny_twin.robot import constants as C
 from canny_twin.robot.floors import Floor
 from canny_twin.robot.sensors import SensorNoise
 from canny_twin.robot.twin import CannyTwin
-from canny_twin.scenes import hallway as H
+from canny_twin.scenes import hallway
 from canny_twin.scenes.navigation import ForceFeedback, ForceSource, PathFollower, navigation_twist
 from canny_twin.scenes.people import Participant, Person
 
@@ -41,7 +41,7 @@ class HallwayScene:
 
     def __init__(
         self,
-        lay: H.HallwayLayout,
+        lay: hallway.HallwayLayout,
         participants: Sequence[Participant],
         *,
         floor: str | Floor = "vinyl",
@@ -53,7 +53,7 @@ class HallwayScene:
                 f"{len(lay.people_cells)} people cells but {len(participants)} participants"
             )
         self.layout = lay
-        self.model = H.build_hallway_spec(lay, floor=floor).compile()
+        self.model = hallway.build_hallway_spec(lay, floor=floor).compile()
         # The twin settles its cached rest state once, at the origin, when it is built: lift the
         # people and the obstacles out of the way meanwhile, so that a scene with someone or
         # something standing there cannot start from an overlap (deep contacts blow up).
@@ -75,7 +75,7 @@ class HallwayScene:
         finally:
             self.model.body_pos[lifted_bodies, 2] -= LIFT
             self.model.geom_pos[lifted_geoms, 2] -= LIFT
-        self.free = H.hallway_grid(lay)
+        self.free = hallway.hallway_grid(lay)
         self.people = [
             Person(
                 self.model,
@@ -210,13 +210,15 @@ def _line_cells(a: np.ndarray, b: np.ndarray) -> list[tuple[int, int]]:
     return out
 
 
-def to_grid_path(xy: np.ndarray, *, free: np.ndarray, start: H.Cell, goal: H.Cell) -> np.ndarray:
+def to_grid_path(
+    xy: np.ndarray, *, free: np.ndarray, start: hallway.Cell, goal: hallway.Cell
+) -> np.ndarray:
     """An 8-connected cell path (L, 2) from ``start`` to ``goal`` through the cells a recorded
     trajectory visits: positions outside the free cells move to the nearest free cell, cell
     jumps are filled with 8-connected steps, loops are cut, and the goal ends the path."""
     from scipy import ndimage
 
-    cells = H.world_to_cell(np.asarray(xy, float))
+    cells = hallway.world_to_cell(np.asarray(xy, float))
     cells[:, 0] = np.clip(cells[:, 0], 0, free.shape[0] - 1)
     cells[:, 1] = np.clip(cells[:, 1], 0, free.shape[1] - 1)
     _, (ni, nj) = ndimage.distance_transform_edt(~free, return_indices=True)
@@ -241,7 +243,7 @@ def to_grid_path(xy: np.ndarray, *, free: np.ndarray, start: H.Cell, goal: H.Cel
 
 def grid_to_world_path(cells: np.ndarray) -> np.ndarray:
     """Cell centres of a grid path, lightly smoothed (3-cell moving average) for the follower."""
-    xy = H.cell_centre(cells)
+    xy = hallway.cell_centre(cells)
     if len(xy) < 3:
         return xy
     smooth = xy.copy()

@@ -151,68 +151,73 @@ def add_person(spec: mujoco.MjSpec, *, index: int, xy: np.ndarray, yaw: float = 
     head.rgba = skin
     head.contype, head.conaffinity = 0, 0
     for arm, side in zip(ARMS, (1.0, -1.0), strict=True):
-        prefix = f"{name}_{arm}"
-        # The shoulder yaw turns a massless shoulder body; the upper arm hangs from it, its
-        # frame pitched down by the rest pitch, so qpos = ctrl = 0 is the arm at rest (the
-        # scene's home keyframe knows nothing of people: its zeros must be a rest pose).
-        shoulder = body.add_body()
-        shoulder.name = f"{prefix}_shoulder"
-        shoulder.pos = [0.0, side * SHOULDER_Y, SHOULDER_Z]
-        shoulder.gravcomp = 1.0
-        shoulder.mass = 0.1
-        shoulder.inertia = [1e-4, 1e-4, 1e-4]
-        shoulder.explicitinertial = True
-        site = shoulder.add_site()
-        site.name = f"{prefix}_shoulder"
-        upper = shoulder.add_body()
-        upper.name = f"{prefix}_upper_arm"
-        upper.quat = [math.cos(REST_POSE[1] / 2), 0.0, math.sin(REST_POSE[1] / 2), 0.0]
-        upper.gravcomp = 1.0
-        upper.mass = UPPER_ARM_MASS
-        upper.inertia = [0.003, 0.018, 0.018]
-        upper.ipos = [UPPER_ARM / 2, 0, 0]
-        upper.explicitinertial = True
-        for owner, jname, axis, rng in (
-            (shoulder, "shoulder_yaw", [0, 0, 1], [-2.6, 2.6]),
-            (upper, "shoulder_pitch", [0, 1, 0], [-1.0 - REST_POSE[1], 1.6 - REST_POSE[1]]),
-        ):
-            _hinge(owner, f"{prefix}_{jname}", axis, rng, damping=2.0)
-        _capsule(upper, UPPER_ARM, 0.045, cloth)
-        fore = upper.add_body()
-        fore.name = f"{prefix}_forearm"
-        fore.pos = [UPPER_ARM, 0, 0]
-        fore.gravcomp = 1.0
-        fore.mass = FOREARM_MASS
-        fore.inertia = [0.002, 0.014, 0.014]
-        fore.ipos = [FOREARM * 0.6, 0, 0]
-        fore.explicitinertial = True
-        _hinge(fore, f"{prefix}_elbow", [0, 1, 0], [-2.6, 0.05], damping=1.0)
-        _capsule(fore, FOREARM, 0.035, skin)
-        hand = fore.add_geom()
-        hand.name = f"{prefix}_hand"
-        hand.type = mujoco.mjtGeom.mjGEOM_SPHERE
-        hand.size = [HAND_RADIUS, 0, 0]
-        hand.pos = [FOREARM, 0, 0]
-        hand.rgba = skin
-        # The hand touches the shell and nothing else: an explicit pair, no bitmask contacts.
-        hand.contype, hand.conaffinity = 0, 0
-        pair = spec.add_pair()
-        pair.name = f"{prefix}_hand_shell"
-        pair.geomname1 = hand.name
-        pair.geomname2 = C.SHELL_GEOM
-        pair.condim = 3
-        pair.friction = [0.8, 0.8, 0.005, 0.0001, 0.0001]
-        # A hand is soft: a contact time constant of HAND_CONTACT_TIMECONST instead of MuJoCo's
-        # stiff 0.02 s default spreads the impact of hand and shell over several physics steps.
-        pair.solref = [HAND_CONTACT_TIMECONST, 1.0]
-        for jname in JOINTS:
-            act = spec.add_actuator()
-            act.name = f"{prefix}_{jname}"
-            act.target = f"{prefix}_{jname}"
-            act.trntype = mujoco.mjtTrn.mjTRN_JOINT
-            act.set_to_position(kp=SERVO_KP, dampratio=1.0)
-            act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-            act.forcerange = [-SERVO_TORQUE, SERVO_TORQUE]
+        _add_arm(spec, body, f"{name}_{arm}", side, cloth, skin)
+
+
+def _add_arm(spec: mujoco.MjSpec, body, prefix: str, side: float, cloth, skin) -> None:
+    """One arm (``side`` +1 left, -1 right): shoulder yaw and pitch, elbow, the hand with its
+    contact pair to the shell, and the position servos of the three joints."""
+    # The shoulder yaw turns a massless shoulder body; the upper arm hangs from it, its
+    # frame pitched down by the rest pitch, so qpos = ctrl = 0 is the arm at rest (the
+    # scene's home keyframe knows nothing of people: its zeros must be a rest pose).
+    shoulder = body.add_body()
+    shoulder.name = f"{prefix}_shoulder"
+    shoulder.pos = [0.0, side * SHOULDER_Y, SHOULDER_Z]
+    shoulder.gravcomp = 1.0
+    shoulder.mass = 0.1
+    shoulder.inertia = [1e-4, 1e-4, 1e-4]
+    shoulder.explicitinertial = True
+    site = shoulder.add_site()
+    site.name = f"{prefix}_shoulder"
+    upper = shoulder.add_body()
+    upper.name = f"{prefix}_upper_arm"
+    upper.quat = [math.cos(REST_POSE[1] / 2), 0.0, math.sin(REST_POSE[1] / 2), 0.0]
+    upper.gravcomp = 1.0
+    upper.mass = UPPER_ARM_MASS
+    upper.inertia = [0.003, 0.018, 0.018]
+    upper.ipos = [UPPER_ARM / 2, 0, 0]
+    upper.explicitinertial = True
+    for owner, jname, axis, rng in (
+        (shoulder, "shoulder_yaw", [0, 0, 1], [-2.6, 2.6]),
+        (upper, "shoulder_pitch", [0, 1, 0], [-1.0 - REST_POSE[1], 1.6 - REST_POSE[1]]),
+    ):
+        _hinge(owner, f"{prefix}_{jname}", axis, rng, damping=2.0)
+    _capsule(upper, UPPER_ARM, 0.045, cloth)
+    fore = upper.add_body()
+    fore.name = f"{prefix}_forearm"
+    fore.pos = [UPPER_ARM, 0, 0]
+    fore.gravcomp = 1.0
+    fore.mass = FOREARM_MASS
+    fore.inertia = [0.002, 0.014, 0.014]
+    fore.ipos = [FOREARM * 0.6, 0, 0]
+    fore.explicitinertial = True
+    _hinge(fore, f"{prefix}_elbow", [0, 1, 0], [-2.6, 0.05], damping=1.0)
+    _capsule(fore, FOREARM, 0.035, skin)
+    hand = fore.add_geom()
+    hand.name = f"{prefix}_hand"
+    hand.type = mujoco.mjtGeom.mjGEOM_SPHERE
+    hand.size = [HAND_RADIUS, 0, 0]
+    hand.pos = [FOREARM, 0, 0]
+    hand.rgba = skin
+    # The hand touches the shell and nothing else: an explicit pair, no bitmask contacts.
+    hand.contype, hand.conaffinity = 0, 0
+    pair = spec.add_pair()
+    pair.name = f"{prefix}_hand_shell"
+    pair.geomname1 = hand.name
+    pair.geomname2 = C.SHELL_GEOM
+    pair.condim = 3
+    pair.friction = [0.8, 0.8, 0.005, 0.0001, 0.0001]
+    # A hand is soft: a contact time constant of HAND_CONTACT_TIMECONST instead of MuJoCo's
+    # stiff 0.02 s default spreads the impact of hand and shell over several physics steps.
+    pair.solref = [HAND_CONTACT_TIMECONST, 1.0]
+    for jname in JOINTS:
+        act = spec.add_actuator()
+        act.name = f"{prefix}_{jname}"
+        act.target = f"{prefix}_{jname}"
+        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        act.set_to_position(kp=SERVO_KP, dampratio=1.0)
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.forcerange = [-SERVO_TORQUE, SERVO_TORQUE]
 
 
 # --- preferences --------------------------------------------------------------------------------

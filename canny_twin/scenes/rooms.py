@@ -41,6 +41,16 @@ WALL_RGBA = (0.85, 0.85, 0.8, 1.0)
 FORCE_THRESHOLD = 50.0  # N, tared |F|: driving at 0.4 m/s on vinyl stays below 30 N, impacts > 70
 
 
+def perceives_collision(ft, threshold: float = FORCE_THRESHOLD) -> bool:
+    """Whether a tared F/T reading is a perceived collision (Sec. 4.4.1): |F| > ``threshold``.
+
+    The one test of the chapter: the dataset generator, ``CannyCollision-v0`` and the replays
+    all call it. Squared and in plain floats, as it runs at every 50 Hz sample of the hot loop.
+    """
+    fx, fy, fz = float(ft[0]), float(ft[1]), float(ft[2])
+    return fx * fx + fy * fy + fz * fz > threshold * threshold
+
+
 @dataclass(frozen=True)
 class Part:
     """One primitive of a room, in world coordinates.

@@ -48,13 +48,14 @@ import numpy as np
 import torch
 from scipy import ndimage
 
+from canny_twin.atomic import write_json
 from canny_twin.data.collision_data import (
-    FORCE_THRESHOLD,
     NEAR_MISS,
     CollisionConfig,
     RoomContact,
     generate_dataset,
     load_dataset,
+    perceives_collision,
     stop_and_perceive,
 )
 from canny_twin.learners import collision_fcn as fcn
@@ -93,7 +94,7 @@ def first_collisions(config: CollisionConfig, rooms: int, runs: int, friction: f
             for _ in range(round(config.max_run / twin.control_dt)):
                 twin.step(cmd)
                 reading = twin.read()
-                if np.linalg.norm(reading.ft[:3]) > FORCE_THRESHOLD:
+                if perceives_collision(reading.ft):
                     yield twin, reading, contact, grid, gt
                     break
 
@@ -180,7 +181,7 @@ def navigation_alarms(model: torch.nn.Module, pairs: int) -> dict[str, int]:
 
         def watched(cmd):
             step(cmd)
-            if np.linalg.norm(twin.read().ft[:3]) > FORCE_THRESHOLD and not watched.done:
+            if perceives_collision(twin.read().ft) and not watched.done:
                 watched.done = True  # the first crossing ends a run on the robot
                 counts["crossings"] += 1
                 counts["touching"] += int(contact(twin.data)[0])
@@ -339,8 +340,5 @@ def main(argv: list[str] | None = None) -> dict:
                 f"{nav['touching']} of them touching the room"
             )
     res["provenance"] = provenance()
-    args.out.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(res, indent=2, sort_keys=True) + "\n")
-    tmp.replace(out)
+    write_json(out, res)
     return res

@@ -24,13 +24,13 @@ lives under ``full_near_miss`` and the results go to ``collision_full_<variant>.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from canny_twin.atomic import write_json
 from canny_twin.data.collision_data import load_dataset
 from canny_twin.learners import collision_fcn as fcn
 from canny_twin.provenance import REPO, provenance
@@ -40,7 +40,7 @@ from canny_twin.studies import collision_maps
 EXAMPLES = 200_000
 
 
-def main(argv: list[str] | None = None) -> dict:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=REPO / "runs" / "collision_data")
     parser.add_argument("--out", type=Path, default=collision_maps.RESULTS)
@@ -68,7 +68,30 @@ def main(argv: list[str] | None = None) -> dict:
         help="heading free examples are cut at in training (TrainConfig.free_heading; "
         "'random' is not in the thesis)",
     )
-    args = parser.parse_args(argv)
+    return parser
+
+
+def _segment_test_rooms(model, lenet) -> tuple[dict, list, list]:
+    """Each method's maps of the test rooms, their ground truths and (seed, occupancy, grid)."""
+    names = ["occupancy", "dilated_fcn", "mean_fusion"]
+    names += [] if lenet is None else ["lenet_patch", "fcn_upsample"]
+    preds: dict[str, list[np.ndarray]] = {name: [] for name in names}
+    gts, maps = [], []
+    for seed, (occ, gt, grid) in collision_maps.split_maps("test").items():
+        maps.append((seed, occ, grid))
+        gts.append(gt)
+        preds["occupancy"].append(occ)
+        fused = fcn.segment_fusions(model, occ, ("max", "mean"))
+        preds["dilated_fcn"].append(fused["max"])
+        preds["mean_fusion"].append(fused["mean"])
+        if lenet is not None:
+            preds["lenet_patch"].append(fcn.segment_patchwise(lenet, occ))
+            preds["fcn_upsample"].append(fcn.segment_upsampled(lenet, occ))
+    return preds, gts, maps
+
+
+def main(argv: list[str] | None = None) -> dict:
+    args = _parser().parse_args(argv)
     torch.set_num_threads(args.threads)
     near_miss = None if args.near_miss is None else tuple(args.near_miss)
     # the default folder is the one collision_maps.py's default run shares
@@ -105,20 +128,7 @@ def main(argv: list[str] | None = None) -> dict:
         )
         res["train_s.lenet"] = info["wall_s"]
 
-    names = ["occupancy", "dilated_fcn", "mean_fusion"]
-    names += [] if lenet is None else ["lenet_patch", "fcn_upsample"]
-    preds: dict[str, list[np.ndarray]] = {name: [] for name in names}
-    gts, maps = [], []
-    for seed, (occ, gt, grid) in collision_maps.split_maps("test").items():
-        maps.append((seed, occ, grid))
-        gts.append(gt)
-        preds["occupancy"].append(occ)
-        fused = fcn.segment_fusions(model, occ, ("max", "mean"))
-        preds["dilated_fcn"].append(fused["max"])
-        preds["mean_fusion"].append(fused["mean"])
-        if lenet is not None:
-            preds["lenet_patch"].append(fcn.segment_patchwise(lenet, occ))
-            preds["fcn_upsample"].append(fcn.segment_upsampled(lenet, occ))
+    preds, gts, maps = _segment_test_rooms(model, lenet)
     for name, p in preds.items():
         for k, v in collision_maps.scores_pr(p, gts).items():
             res[f"{k}.{name}"] = v
@@ -134,9 +144,20 @@ def main(argv: list[str] | None = None) -> dict:
     out = args.out / (
         f"collision_full_{variant}.json" if variant else "collision_full_dilated.json"
     )
-    tmp = out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(res, indent=2, sort_keys=True) + "\n")
-    tmp.replace(out)
+    write_json(out, res)
+    _print_table(res, preds)
+    if args.ship:
+        recipe = "twin" if variant else "thesis"
+        trained = {"dilated_fcn": data_dir / "models" / f"dilated_fcn_e10_{tag}.pt"}
+        if lenet is not None:
+            trained["lenet"] = data_dir / "models" / f"lenet_e10_{tag}.pt"
+        ship(res, manifest, trained, recipe, command="python benchmarks/collision_full_dilated.py "
+             + " ".join(argv if argv is not None else sys.argv[1:]))  # fmt: skip
+    return res
+
+
+def _print_table(res: dict, preds: dict) -> None:
+    """Table 4.1 beside the thesis' figures, the navigation check and the targets."""
     print(f"{'method':24s} {'prec':>7s} {'recall':>7s} {'AP':>7s}   thesis prec/recall/AP")
     labels = {
         "occupancy": "occupancy",
@@ -160,14 +181,6 @@ def main(argv: list[str] | None = None) -> dict:
         f"{res['nav_collisions_per_100.learned']:.1f} ({res['nav_paths']} paths each)"
     )
     print(f"training {res['train_s']:.0f} s; targets {res['targets']}")
-    if args.ship:
-        recipe = "twin" if variant else "thesis"
-        trained = {"dilated_fcn": data_dir / "models" / f"dilated_fcn_e10_{tag}.pt"}
-        if lenet is not None:
-            trained["lenet"] = data_dir / "models" / f"lenet_e10_{tag}.pt"
-        ship(res, manifest, trained, recipe, command="python benchmarks/collision_full_dilated.py "
-             + " ".join(argv if argv is not None else sys.argv[1:]))  # fmt: skip
-    return res
 
 
 def ship(res: dict, manifest: dict, trained: dict[str, Path], recipe: str, command: str) -> None:

@@ -42,6 +42,7 @@ import numpy as np
 import torch
 from scipy import ndimage
 
+from canny_twin.atomic import write_json, write_text
 from canny_twin.data.collision_data import (
     NEAR_MISS,
     CollisionConfig,
@@ -64,6 +65,7 @@ from canny_twin.scenes.mapping import (
     room_grid,
     sample_free_poses,
 )
+from canny_twin.scenes.navigation import PathFollower, navigation_twist
 from canny_twin.scenes.rooms import generate_room, split_seeds
 
 RESULTS = REPO / "results"
@@ -190,9 +192,7 @@ def train_model(
     if cache is not None:
         cache.parent.mkdir(parents=True, exist_ok=True)
         fcn.save_checkpoint(model, cache)
-        tmp = info_path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(info) + "\n")
-        tmp.replace(info_path)
+        write_text(info_path, json.dumps(info) + "\n")
     return model, {**info, "cached": False}
 
 
@@ -246,40 +246,21 @@ def inflate(collision: np.ndarray, grid: Grid, radius: float) -> np.ndarray:
     return dist <= radius
 
 
-def follow(
-    twin,
-    path_xy: np.ndarray,
-    *,
-    speed: float = 0.4,
-    lookahead: float = 0.3,
-    timeout: float = 40.0,
-) -> tuple[bool, bool]:
-    """Drive a path with an omnidirectional pure-pursuit follower at 0.4 m/s (DESIGN.md: the
-    thesis' path follower); returns (collided, reached). A collision is a ground-truth contact
-    of any robot geom with the room (the run ends there): the F/T threshold would also count
-    the follower's own turns and braking, which rock the shell past 50 N without touching
-    anything (30 of 37 first crossings in the thesis-sized navigation check,
-    ``benchmarks/collision_diagnostics.py --sections navigation``)."""
+def follow(twin, path_xy: np.ndarray, *, timeout: float = 40.0) -> tuple[bool, bool]:
+    """Drive a path with the robot's path follower (:class:`PathFollower`, DESIGN.md: 0.4 m/s
+    along it, sideways correction up to 0.2 m/s), facing along the path; returns (collided,
+    reached). A collision is a ground-truth contact of any robot geom with the room (the run
+    ends there): the F/T threshold would also count the follower's own turns and braking, which
+    rock the shell past the threshold without touching anything
+    (``benchmarks/collision_diagnostics.py --sections navigation`` counts them)."""
     contact = RoomContact(twin.model, twin.ids.robot_bodies)
-    steps = round(timeout / twin.control_dt)
-    k = 0
-    for _ in range(steps):
+    follower = PathFollower(np.asarray(path_xy, dtype=float))
+    for _ in range(round(timeout / twin.control_dt)):
         x, y, yaw = twin.base_pose()
-        d = np.hypot(path_xy[:, 0] - x, path_xy[:, 1] - y)
-        k = max(k, int(np.argmin(d[k : k + 40])) + k)
-        ahead = k
-        while ahead + 1 < len(path_xy) and np.hypot(*(path_xy[ahead] - (x, y))) < lookahead:
-            ahead += 1
-        target = path_xy[ahead]
-        if np.hypot(path_xy[-1, 0] - x, path_xy[-1, 1] - y) < 0.1:
+        if follower.at_goal((x, y)):
             return False, True
-        vec = target - (x, y)
-        dist = max(np.hypot(*vec), 1e-9)
-        v = speed * vec / dist * min(1.0, dist / 0.2 if ahead == len(path_xy) - 1 else 1.0)
-        heading = math.atan2(vec[1], vec[0])
-        c, s = math.cos(yaw), math.sin(yaw)
-        err = (heading - yaw + math.pi) % (2 * math.pi) - math.pi
-        twin.step(np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1], 1.5 * err]))
+        v = follower.velocity((x, y))
+        twin.step(navigation_twist(v, yaw=yaw, yaw_ref=follower.heading))
         if contact(twin.data)[0]:
             return True, False
     return False, False
@@ -444,10 +425,7 @@ def evaluate_shipped(out: Path | None, nav_pairs: int = 30, log=print) -> dict:
     res["provenance"] = provenance()
     if out is not None:
         Path(out).mkdir(parents=True, exist_ok=True)
-        path = Path(out) / "collision_maps_shipped.json"
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps(res, indent=2, sort_keys=True) + "\n")
-        tmp.replace(path)
+        write_json(Path(out) / "collision_maps_shipped.json", res)
     return res
 
 
@@ -494,13 +472,7 @@ def _retrain_examples(
     return np.sort(rng.choice(index, size=min(count, len(index)), replace=False))
 
 
-def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
-    """The benchmark's command line (``benchmarks/collision_maps.py``): dataset, training,
-    evaluation, navigation, plots and results; returns the results dictionary.
-
-    ``write_replay`` writes the rerun replay of the first test room (the caller passes
-    :func:`canny_twin.replay.collision.write_collision_replay`: a study imports no replay);
-    without it, no replay is written."""
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small budgets (a few minutes)")
     parser.add_argument("--examples", type=int, default=None, help="dataset size override")
@@ -532,26 +504,24 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
         default=1,
         help="torch threads for training (1: small convolutions only contend on 2 shared cores)",
     )
-    args = parser.parse_args(argv)
-    torch.set_num_threads(args.threads)
+    return parser
+
+
+def _data_dir(args: argparse.Namespace, examples: int, near_miss) -> Path:
+    """Where a run's dataset and models live: quick, full or a custom size, per recipe."""
     quick = args.quick
-    examples = args.examples or (QUICK["examples"] if quick else 200_000)
-    epochs = args.epochs or (QUICK["epochs"] if quick else fcn.EPOCHS)
     data_dir = args.data / ("quick" if quick else "full")
     if args.examples and args.examples != (QUICK["examples"] if quick else 200_000):
         data_dir = args.data / f"examples_{examples}"
-    near_miss, free_heading = RECIPES[args.recipe]
-    stem = "collision_maps" + ("" if args.recipe == DEFAULT_RECIPE else f"_{args.recipe}")
     if near_miss is not None:
         data_dir = data_dir.with_name(data_dir.name + "_near_miss")
-    rng = np.random.default_rng(args.seed)
-    res: dict = {"quick": quick, "examples": examples, "epochs": epochs, "recipe": args.recipe,
-                 "skipped": sorted(args.skip)}  # fmt: skip
-    if quick:
-        res["quick_budgets"] = {k: list(v) if isinstance(v, tuple) else v for k, v in QUICK.items()}
-    wall0 = time.perf_counter()
+    return data_dir
 
-    # 1. dataset (generated once, reused: the per-room shards make it resumable)
+
+def _dataset_stage(
+    args: argparse.Namespace, data_dir: Path, examples: int, near_miss, res: dict
+) -> tuple[CollisionDataset, dict]:
+    """1. The dataset, generated once and reused (the per-room shards make it resumable)."""
     path, manifest, res["generation_s"], fresh = dataset(
         data_dir, examples, args.seed, near_miss=near_miss
     )
@@ -563,11 +533,7 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
         full = json.loads(full_timing.read_text())
         if full.get("examples") == 200_000:
             res["generation_s_default"] = full["generation_s"]
-    data = load_dataset(path)
     res["dataset"] = manifest["counts"]
-    cfg = fcn.TrainConfig(epochs=epochs, seed=args.seed, free_heading=free_heading)
-    tag = f"{manifest['sha256'][:12]}_s{args.seed}{model_suffix(cfg)}"
-    models = data_dir / "models"
     print(
         f"dataset: {manifest['counts']} in {res['generation_s']:.1f} s"
         f"{' (cached)' if not fresh else ''}; {res['generation_s_per_1000']:.1f} s per 1000 "
@@ -576,31 +542,12 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
     )
     if "generation_s_default" in res:
         print(f"default 200k dataset generated in {res['generation_s_default']:.0f} s (measured)")
+    return load_dataset(path), manifest
 
-    # 2. training (train + val rooms, as the final thesis model)
-    train_rooms = split_seeds("train")
-    val_rooms = split_seeds("val")
-    index = data.select(train_rooms + val_rooms)
-    dilated, info = train_model(
-        "dilated_fcn", data, index, cfg, cache=models / f"dilated_fcn_e{epochs}_{tag}.pt"
-    )
-    res["train_s"] = info["wall_s"]
-    res["train_examples_per_s"] = info["examples_per_s"]
-    lenet = None
-    if "lenet" not in args.skip:
-        cache = models / f"lenet_e{epochs}_{tag}.pt"
-        lenet, _ = train_model("lenet", data, index, cfg, cache=cache)
-    methods = [m for m in METHODS if lenet is not None or m not in LENET_METHODS]
-    fcn.save_checkpoint(dilated, data_dir / "dilated_fcn.pt")
-    print(
-        f"trained the dilated FCN in {res['train_s']:.1f} s "
-        f"({info['examples_per_s']:.0f} examples/s){' (cached)' if info['cached'] else ''}"
-    )
 
-    # 3. Table 4.1 on the test rooms
-    test_rooms = split_seeds("test")
-    maps = split_maps("test")
-    preds = {m: [] for m in methods}
+def _table_4_1(dilated, lenet, methods: list[str], test_rooms, maps, res: dict) -> dict:
+    """3. Table 4.1 on the test rooms: each method's maps, their precision, recall and AP."""
+    preds: dict[str, list[np.ndarray]] = {m: [] for m in methods}
     mean_fused = []  # beside Eq. 4.3's maximum over the eight headings: their mean (not in thesis)
     for seed in test_rooms:
         occ = maps[seed][0]
@@ -613,16 +560,18 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
             preds["fcn_upsample"].append(fcn.segment_upsampled(lenet, occ))
     gts = [maps[s][1] for s in test_rooms]
     for m in methods:
-        sc = scores_pr(preds[m], gts)
-        for k, v in sc.items():
+        for k, v in scores_pr(preds[m], gts).items():
             res[f"{k}.{m}"] = v
     for k, v in scores_pr(mean_fused, gts).items():
         res[f"{k}.dilated_fcn_mean_fusion"] = v
+    return preds
 
-    # segmentation time of a 100 x 100 map with 8 rotations, 2 threads (the machine's cores)
+
+def _segmentation_times(dilated, lenet, occ: np.ndarray, rng, threads: int, res: dict) -> None:
+    """The segmentation time of a 100 x 100 map with 8 rotations on 2 threads (the machine's
+    cores), and with LeNet patch by patch (sampled)."""
     occ100 = np.full((100, 100), UNKNOWN, dtype=np.float32)
-    big = maps[test_rooms[0]][0]
-    occ100[: min(100, big.shape[0]), : min(100, big.shape[1])] = big[:100, :100]
+    occ100[: min(100, occ.shape[0]), : min(100, occ.shape[1])] = occ[:100, :100]
     torch.set_num_threads(2)
     res["segment_100_s"] = _timeit(lambda: fcn.segment(dilated, occ100), repeat=7)
     res["segment_100_s.direct_conv"] = _timeit(
@@ -641,40 +590,51 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
         for i in range(0, sample, 1):  # one patch at a time, as patch classification does
             fcn.classify_patches(lenet, patches[i : i + 1])
         res["segment_100_s.lenet_patch"] = (time.perf_counter() - t) / sample * 100 * 100 * 8
-    torch.set_num_threads(args.threads)
+    torch.set_num_threads(threads)
 
-    # 4. Fig. 4.6: AP against the receptive field (known: held-out train examples)
-    fig46 = None
-    perm = rng.permutation(data.select(train_rooms))  # drawn even when skipped: same later draws
-    if "fig4_6" not in args.skip:
-        sizes = QUICK["fig4_6_sizes"] if quick else (20, 32, 40, 48, 60, 80, 100)
-        fig_cfg = dataclasses.replace(cfg, epochs=QUICK["fig4_6_epochs"] if quick else epochs)
-        known, fit = perm[: len(perm) // 5], perm[len(perm) // 5 :]
-        unknown = data.select(val_rooms)
-        fig46 = {"n": list(sizes), "known": [], "unknown": [], "epochs": fig_cfg.epochs}
-        for n in sizes:
-            model, _ = train_model(
-                "dilated_fcn",
-                data,
-                fit,
-                fig_cfg,
-                n=n,
-                cache=models / f"fig46_n{n}_e{fig_cfg.epochs}_{tag}.pt",
-            )
-            for name, sel in (("known", known), ("unknown", unknown)):
-                src, _ = patch_source(data, sel, n)
-                p, y = src(np.arange(len(sel)))
-                fig46[name].append(average_precision(fcn.classify_patches(model, p), y))
+
+def _fig4_6(
+    data: CollisionDataset, perm: np.ndarray, val_rooms, cfg, quick: bool, models: Path, tag: str
+) -> dict:
+    """4. Fig. 4.6: AP against the receptive field, on held-out train examples (known) and the
+    validation rooms (unknown); ``perm`` is the shuffled train-room index."""
+    sizes = QUICK["fig4_6_sizes"] if quick else (20, 32, 40, 48, 60, 80, 100)
+    fig_cfg = dataclasses.replace(cfg, epochs=QUICK["fig4_6_epochs"] if quick else cfg.epochs)
+    known, fit = perm[: len(perm) // 5], perm[len(perm) // 5 :]
+    unknown = data.select(val_rooms)
+    fig46 = {"n": list(sizes), "known": [], "unknown": [], "epochs": fig_cfg.epochs}
+    for n in sizes:
+        cache = models / f"fig46_n{n}_e{fig_cfg.epochs}_{tag}.pt"
+        model, _ = train_model("dilated_fcn", data, fit, fig_cfg, n=n, cache=cache)
         for name, sel in (("known", known), ("unknown", unknown)):
-            src, _ = patch_source(data, sel, 2)
-            p, y = src(np.arange(len(sel)))  # the centre cell of a 2 x 2 patch is the pose's cell
-            fig46[f"occupancy_{name}"] = average_precision(p[:, 1, 1], y)
-        res["fig4_6"] = fig46
+            src, _ = patch_source(data, sel, n)
+            p, y = src(np.arange(len(sel)))
+            fig46[name].append(average_precision(fcn.classify_patches(model, p), y))
+    for name, sel in (("known", known), ("unknown", unknown)):
+        src, _ = patch_source(data, sel, 2)
+        p, y = src(np.arange(len(sel)))  # the centre cell of a 2 x 2 patch is the pose's cell
+        fig46[f"occupancy_{name}"] = average_precision(p[:, 1, 1], y)
+    return fig46
 
-    # 5. retraining in an unseen room (Sec. 4.4.4): new collision examples, 100 copies each
-    new_room = test_rooms[0]
-    occ, gt, grid = maps[new_room]
-    config = CollisionConfig(examples=examples, near_miss=near_miss)
+
+def _retraining(
+    data: CollisionDataset,
+    index: np.ndarray,
+    dilated,
+    cfg,
+    room_map: tuple[int, tuple],
+    near_miss,
+    args: argparse.Namespace,
+    rng: np.random.Generator,
+    models: Path,
+    tag: str,
+    res: dict,
+) -> dict[str, float]:
+    """5. Retraining in an unseen room (Sec. 4.4.4): its first 10, 20, 40 collision examples,
+    100 copies each, added to the training set; recall and precision in that room."""
+    quick, epochs = args.quick, cfg.epochs
+    new_room, (occ, gt, grid) = room_map
+    config = CollisionConfig(examples=res["examples"], near_miss=near_miss)
     new = drive_room(generate_room(new_room), config, 600, seed=args.seed + 1)
     pos = np.flatnonzero(new["label"] == 1)
     retrain, retrain_precision = {}, {}
@@ -684,19 +644,13 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
         rcfg = cfg
     res["retrain_mode"] = QUICK["retrain"] if quick else "from scratch, the training recipe"
     for k in (0, 10, 20, 40):
-        if k == 0:
-            model = dilated
-        else:
+        model = dilated
+        if k:
             take = pos[:k]
-            extra = [
-                (
-                    occ,
-                    grid,
-                    np.repeat(new["pose"][take].astype(np.float64), 100, axis=0),
-                    np.ones(100 * len(take), dtype=np.int64),
-                )
-            ]
+            poses = np.repeat(new["pose"][take].astype(np.float64), 100, axis=0)
+            extra = [(occ, grid, poses, np.ones(100 * len(take), dtype=np.int64))]
             old = _retrain_examples(data, index, 100 * len(take), rng, quick)
+            mode = "warm" if quick else "scratch"
             model, _ = train_model(
                 "dilated_fcn",
                 data,
@@ -704,7 +658,7 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
                 rcfg,
                 extra=extra,
                 init=dilated if quick else None,
-                cache=models / f"retrain_{new_room}_k{k}_{'warm' if quick else 'scratch'}_{tag}.pt",
+                cache=models / f"retrain_{new_room}_k{k}_{mode}_{tag}.pt",
             )
         sc = scores_pr([fcn.segment(model, occ)], [gt])
         retrain[str(k)] = sc["recall"]
@@ -713,6 +667,66 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
     res["retrain_precision"] = retrain_precision
     res["retrain_recall_occupancy"] = scores_pr([occ], [gt])["recall"]
     res["retrain_room"] = new_room
+    return retrain
+
+
+def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
+    """The benchmark's command line (``benchmarks/collision_maps.py``): dataset, training,
+    evaluation, navigation, plots and results; returns the results dictionary.
+
+    ``write_replay`` writes the rerun replay of the first test room (the caller passes
+    :func:`canny_twin.replay.collision.write_collision_replay`: a study imports no replay);
+    without it, no replay is written."""
+    args = _parser().parse_args(argv)
+    torch.set_num_threads(args.threads)
+    quick = args.quick
+    examples = args.examples or (QUICK["examples"] if quick else 200_000)
+    epochs = args.epochs or (QUICK["epochs"] if quick else fcn.EPOCHS)
+    near_miss, free_heading = RECIPES[args.recipe]
+    data_dir = _data_dir(args, examples, near_miss)
+    stem = "collision_maps" + ("" if args.recipe == DEFAULT_RECIPE else f"_{args.recipe}")
+    rng = np.random.default_rng(args.seed)
+    res: dict = {"quick": quick, "examples": examples, "epochs": epochs, "recipe": args.recipe,
+                 "skipped": sorted(args.skip)}  # fmt: skip
+    if quick:
+        res["quick_budgets"] = {k: list(v) if isinstance(v, tuple) else v for k, v in QUICK.items()}
+    wall0 = time.perf_counter()
+    data, manifest = _dataset_stage(args, data_dir, examples, near_miss, res)
+    cfg = fcn.TrainConfig(epochs=epochs, seed=args.seed, free_heading=free_heading)
+    tag = f"{manifest['sha256'][:12]}_s{args.seed}{model_suffix(cfg)}"
+    models = data_dir / "models"
+
+    # 2. training (train + val rooms, as the final thesis model)
+    train_rooms, val_rooms = split_seeds("train"), split_seeds("val")
+    index = data.select(train_rooms + val_rooms)
+    dilated, info = train_model(
+        "dilated_fcn", data, index, cfg, cache=models / f"dilated_fcn_e{epochs}_{tag}.pt"
+    )
+    res["train_s"] = info["wall_s"]
+    res["train_examples_per_s"] = info["examples_per_s"]
+    lenet = None
+    if "lenet" not in args.skip:
+        lenet, _ = train_model(
+            "lenet", data, index, cfg, cache=models / f"lenet_e{epochs}_{tag}.pt"
+        )
+    methods = [m for m in METHODS if lenet is not None or m not in LENET_METHODS]
+    fcn.save_checkpoint(dilated, data_dir / "dilated_fcn.pt")
+    print(
+        f"trained the dilated FCN in {res['train_s']:.1f} s "
+        f"({info['examples_per_s']:.0f} examples/s){' (cached)' if info['cached'] else ''}"
+    )
+
+    test_rooms = split_seeds("test")
+    maps = split_maps("test")
+    preds = _table_4_1(dilated, lenet, methods, test_rooms, maps, res)
+    _segmentation_times(dilated, lenet, maps[test_rooms[0]][0], rng, args.threads, res)
+    perm = rng.permutation(data.select(train_rooms))  # drawn even when skipped: same later draws
+    fig46 = None
+    if "fig4_6" not in args.skip:
+        res["fig4_6"] = fig46 = _fig4_6(data, perm, val_rooms, cfg, quick, models, tag)
+    new_room = test_rooms[0]
+    retrain = _retraining(data, index, dilated, cfg, (new_room, maps[new_room]), near_miss,
+                          args, rng, models, tag, res)  # fmt: skip
 
     # 6. navigation
     pairs = QUICK["nav_pairs"] if quick else 50
@@ -729,22 +743,13 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
     if write_replay is not None:
         args.replay.parent.mkdir(parents=True, exist_ok=True)
         occ, gt, _ = maps[test_rooms[0]]
-        write_replay(
-            args.replay,
-            room_seed=test_rooms[0],
-            occupancy=occ,
-            ground_truth=gt,
-            predicted=preds["dilated_fcn"][0],
-            seed=args.seed,
-        )
+        write_replay(args.replay, room_seed=test_rooms[0], occupancy=occ, ground_truth=gt,
+                     predicted=preds["dilated_fcn"][0], seed=args.seed)  # fmt: skip
         res["replay"] = str(args.replay)
     res["targets"] = _targets(res)
     res["provenance"] = provenance()
     res["wall_s"] = time.perf_counter() - wall0
-    out = args.out / f"{stem}.json"
-    tmp = out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(res, indent=2, sort_keys=True) + "\n")
-    tmp.replace(out)
+    write_json(args.out / f"{stem}.json", res)
     _print(res)
     return res
 

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from canny_twin.atomic import write_json
 from canny_twin.data import force_data
 from canny_twin.learners.force_filters import (
     FORCE_SETS,
@@ -186,29 +187,19 @@ def _time_update(filt, data: ForceSet, n: int = 3000) -> float:
 # --- The stage ------------------------------------------------------------------------------------
 
 
-def run(args: Args, write_replay=None) -> dict:
-    """Everything: data, fitting, evaluation, plots; returns the results dictionary.
-
-    ``write_replay`` writes the rerun replay of ``args.replay`` (the caller passes
-    :func:`canny_twin.replay.force.write_force_replay`: a study imports no replay); without it,
-    no replay is written."""
-    args = args.resolved()
-    res: dict = {"quick": args.quick, "seed": args.seed, "scale": args.scale}
-    data_dir, res["generation_s"], res["data_source"] = generate(args)
-    print(f"suite in {data_dir} ({res['data_source']}): {res['generation_s']:.1f} s")
-    sets = {name: read_force_set(data_dir / f"{name}.h5") for name in FORCE_SETS}
-    train, val = sets["vinyl_motion_train"], sets["vinyl_motion_val"]
-    res["frames"] = {name: len(s) for name, s in sets.items()}
-
-    # lowpass grid search (Sec. 3.5.2)
+def _fit_lowpass(train: ForceSet, res: dict):
+    """The lowpass filter's grid search (Sec. 3.5.2) on the training set."""
     t0 = time.perf_counter()
     search = grid_search_lowpass(train.ft, train.wrench, train.episode)
-    lowpass = search.build()
     res["lowpass"] = {"order": search.order, "cutoffs_hz": list(search.cutoffs_hz),
                       "fit_s": time.perf_counter() - t0}  # fmt: skip
     print(f"lowpass: M={search.order}, cut-offs {search.cutoffs_hz} Hz")
+    return search.build()
 
-    # Kalman: identification in the twin, noise fit on the training set (Sec. 3.4.1)
+
+def _fit_kalman(args: Args, train: ForceSet, res: dict):
+    """The Kalman filter (Sec. 3.4.1): the mount identified from the twin's step responses, the
+    noise fitted on the training set, with and without the IMU."""
     from canny_twin.robot.twin import CannyTwin
 
     t0 = time.perf_counter()
@@ -218,11 +209,11 @@ def run(args: Args, write_replay=None) -> dict:
         imu_to_sensor=lever, seed=args.seed, starts=12,
     )  # fmt: skip
     fit_set = train.first_episodes(args.noise_fit_frames)
+    evals = 250 if args.quick else 500
     kalman, l1 = fit_noise(model, fit_set.ft, fit_set.imu, fit_set.wrench, fit_set.episode,
-                           max_evals=250 if args.quick else 500)  # fmt: skip
+                           max_evals=evals)  # fmt: skip
     kalman_noimu, l1_noimu = fit_noise(model, fit_set.ft, fit_set.imu, fit_set.wrench,
-                                       fit_set.episode, use_imu=False,
-                                       max_evals=250 if args.quick else 500)  # fmt: skip
+                                       fit_set.episode, use_imu=False, max_evals=evals)  # fmt: skip
     res["kalman"] = {
         "model": model.to_dict(), "fit_rms": rms, "natural_hz": model.natural_hz().tolist(),
         "sigma_m": kalman.sigma_m.tolist(), "sigma_w": kalman.sigma_w.tolist(),
@@ -231,8 +222,11 @@ def run(args: Args, write_replay=None) -> dict:
     }  # fmt: skip
     print(f"kalman: d={model.d:.3f} m, modes {np.round(model.natural_hz(), 1)} Hz, "
           f"fit rms {rms:.3f}; L1 {l1:.2f} (IMU) / {l1_noimu:.2f} (no IMU)")  # fmt: skip
+    return kalman, kalman_noimu
 
-    # TDNN (Sec. 3.4.2)
+
+def _train_nn(args: Args, train: ForceSet, val: ForceSet, res: dict):
+    """The TDNN (Sec. 3.4.2), its training time and update time; its checkpoint in results."""
     config = TDNNConfig(epochs=args.epochs, seed=args.seed)
     nn_filter, info = train_tdnn(train, val, config)
     res["tdnn_train_s"] = info.train_s
@@ -244,9 +238,11 @@ def run(args: Args, write_replay=None) -> dict:
                     train_s=info.train_s)  # fmt: skip
     print(f"tdnn: {info.train_s:.1f} s training, best epoch {info.best_epoch}, "
           f"update {res['tdnn_update_us']:.1f} us")  # fmt: skip
+    return nn_filter
 
-    filters = {"unfiltered": Unfiltered(), "lowpass": lowpass, "kalman": kalman, "nn": nn_filter}
-    res["kalman_update_us"] = _time_update(kalman, train)
+
+def _evaluate_floors(filters: dict, kalman_noimu, sets: dict, res: dict) -> dict:
+    """Table 3.2's errors of every filter on each floor's test set; the predictions by floor."""
     preds_by_floor = {}
     for floor, set_name in FLOORS.items():
         data = sets[set_name]
@@ -263,9 +259,11 @@ def run(args: Args, write_replay=None) -> dict:
         res[f"evaluated_pct.{floor}"] = ev["evaluated_pct"]
         w, _ = kalman_noimu.filter_sequence(data.ft, data.imu, data.episode)
         res[f"e_F.kalman_noimu.{floor}"] = e_force(w, data.wrench)
+    return preds_by_floor
 
-    # Fig. 3.8: memory sweep with and without the IMU
-    test = sets["vinyl_motion_test"]
+
+def _memory_sweep(args: Args, train: ForceSet, val: ForceSet, test: ForceSet) -> dict:
+    """Fig. 3.8: the TDNN's e_F on the vinyl test set against its memory, with and without IMU."""
     sweep = {"memory": list(args.memories), "imu": [], "no_imu": []}
     for n in args.memories:
         for use_imu, key in ((True, "imu"), (False, "no_imu")):
@@ -274,8 +272,29 @@ def run(args: Args, write_replay=None) -> dict:
             w, _ = f.filter_sequence(test.ft, test.imu, test.episode)
             sweep[key].append(e_force(w, test.wrench))
         print(f"fig 3.8: n={n}: e_F {sweep['imu'][-1]:.2f} (IMU) {sweep['no_imu'][-1]:.2f} N")
-    res["fig3_8"] = sweep
+    return sweep
 
+
+def run(args: Args, write_replay=None) -> dict:
+    """Everything: data, fitting, evaluation, plots; returns the results dictionary.
+
+    ``write_replay`` writes the rerun replay of ``args.replay`` (the caller passes
+    :func:`canny_twin.replay.force.write_force_replay`: a study imports no replay); without it,
+    no replay is written."""
+    args = args.resolved()
+    res: dict = {"quick": args.quick, "seed": args.seed, "scale": args.scale}
+    data_dir, res["generation_s"], res["data_source"] = generate(args)
+    print(f"suite in {data_dir} ({res['data_source']}): {res['generation_s']:.1f} s")
+    sets = {name: read_force_set(data_dir / f"{name}.h5") for name in FORCE_SETS}
+    train, val = sets["vinyl_motion_train"], sets["vinyl_motion_val"]
+    res["frames"] = {name: len(s) for name, s in sets.items()}
+    lowpass = _fit_lowpass(train, res)
+    kalman, kalman_noimu = _fit_kalman(args, train, res)
+    nn_filter = _train_nn(args, train, val, res)
+    filters = {"unfiltered": Unfiltered(), "lowpass": lowpass, "kalman": kalman, "nn": nn_filter}
+    res["kalman_update_us"] = _time_update(kalman, train)
+    preds_by_floor = _evaluate_floors(filters, kalman_noimu, sets, res)
+    res["fig3_8"] = _memory_sweep(args, train, val, sets["vinyl_motion_test"])
     res["targets"] = targets(res)
     if args.replay is not None and write_replay is not None:
         # a fresh episode (seed not in the suite); resets the filters
@@ -407,9 +426,7 @@ def ship(res: dict, checkpoint: Path, args: Args) -> None:
 
 
 def _write_json(path: Path, res: dict) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(_jsonable(res), indent=2, sort_keys=True) + "\n")
-    tmp.replace(path)
+    write_json(path, _jsonable(res))
 
 
 def _design_mount() -> dict:

@@ -10,7 +10,6 @@ demonstrations, MaxEnt IRL learns the person's reward from them.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -19,7 +18,7 @@ import numpy as np
 from canny_twin.data import passing_demos as pdm
 from canny_twin.learners import grid_mdp
 from canny_twin.learners import maxent_irl as mi
-from canny_twin.scenes import hallway as H
+from canny_twin.scenes import hallway
 from canny_twin.scenes.navigation import ForceSource
 from canny_twin.scenes.passing import (
     HallwayScene,
@@ -35,11 +34,11 @@ from canny_twin.scenes.people import Participant, preferred_path
 PERSON_INFLATION = 0.55
 
 
-def obstacle_avoidance_path(lay: H.HallwayLayout, free: np.ndarray) -> np.ndarray:
+def obstacle_avoidance_path(lay: hallway.HallwayLayout, free: np.ndarray) -> np.ndarray:
     """Shortest start-goal cell path treating the people as obstacles (inflated 0.55 m)."""
     blocked = free.copy()
     ii, jj = np.indices(free.shape)
-    centres = H.cell_centre(np.stack([ii, jj], axis=-1))
+    centres = hallway.cell_centre(np.stack([ii, jj], axis=-1))
     for p in lay.people_xy:
         blocked &= np.linalg.norm(centres - p, axis=-1) >= PERSON_INFLATION
     r = grid_mdp.step_rewards(free=blocked)
@@ -83,31 +82,19 @@ class ParticipantResult:
         """Mean minimum distance to the person of the paths sampled from the learned policy
         (the path replay of Sec. 5.5.4 samples the stochastic policy), each smoothed like the
         executed paths (:func:`grid_to_world_path`), m."""
-        people = H.cell_centre(np.array([self.people_cell]))
+        people = hallway.cell_centre(np.array([self.people_cell]))
         return float(np.mean([min_dist(grid_to_world_path(p), people) for p in self.learned_paths]))
 
     @property
     def learned_mode_min_dist(self) -> float:
         """Minimum distance of the learned policy's most likely path (smoothed), m."""
-        people = H.cell_centre(np.array([self.people_cell]))
+        people = hallway.cell_centre(np.array([self.people_cell]))
         return min_dist(grid_to_world_path(self.learned_mode), people)
 
-    people_cell: H.Cell = H.PERSON_CELL
+    people_cell: hallway.Cell = hallway.PERSON_CELL
 
 
-def projected_gradient(theta: np.ndarray, gradient: np.ndarray) -> np.ndarray:
-    """dL/dtheta with the components that push a clamped parameter further out of its range
-    (c, A, k > 0 or w < 0) set to zero: what is left is what the optimiser can still use."""
-    g = np.asarray(gradient, float).copy()
-    upper = np.array([True, True, False, True])  # c, A, k <= 0; w >= 0
-    at_bound = np.asarray(theta, float) == 0.0
-    g[at_bound & upper & (g > 0)] = 0.0
-    g[at_bound & ~upper & (g < 0)] = 0.0
-    return g
-
-
-class _Converged(Exception):
-    """Raised from the IRL callback once the projected stopping rule holds."""
+projected_gradient = mi.projected_gradient  # the study's stopping rule lives in the learner
 
 
 def _irl(
@@ -119,44 +106,17 @@ def _irl(
 ) -> mi.IRLResult:
     """MaxEnt IRL with the published settings, stopped by the published rule (log-likelihood
     change < ll_tol and every gradient component < grad_tol) applied to the *projected*
-    gradient.
-
-    The twin's cycle-2 demonstrations leave the nominal path further than any k <= 0 explains
-    (they start on a sampled, already evasive path and are pushed further), so k sits on its
-    clamp at 0 while dL/dk stays positive (1 to 18); the raw rule can then never fire and every
-    such fit ran to the 500-step cap (up to 28 s per person) with nothing left to gain.
-    """
+    gradient (``IRLConfig.stop_rule="projected"``): the twin's cycle-2 demonstrations leave the
+    nominal path further than any k <= 0 explains, so k sits on its clamp at 0 while dL/dk
+    stays positive and the raw rule would never fire."""
     grid = [mi.GridDemo(path=d, people=people) for d in demos]
-    config = mi.IRLConfig(init=tuple(float(x) for x in init), max_iterations=max_iterations)
-    trace: list[tuple[np.ndarray, mi.Evaluation]] = []
-
-    def stop(step: int, theta: np.ndarray, ev: mi.Evaluation) -> None:
-        trace.append((theta, ev))
-        if len(trace) < 2:
-            return
-        change = abs(ev.log_likelihood - trace[-2][1].log_likelihood)
-        g = projected_gradient(theta, ev.gradient)
-        if change < config.ll_tol and np.max(np.abs(g)) < config.grad_tol:
-            raise _Converged
-
-    t0 = time.perf_counter()
-    try:
-        return mi.maxent_irl(free=free, demos=grid, config=config, callback=stop)
-    except _Converged:
-        theta = trace[-1][0]
-        return mi.IRLResult(
-            theta=theta,
-            params=mi.from_cell_params(theta, resolution=H.GRID_RESOLUTION),
-            iterations=len(trace),
-            converged=True,
-            log_likelihood=np.array([ev.log_likelihood for _, ev in trace]),
-            gradients=np.array([ev.gradient for _, ev in trace]),
-            thetas=np.array([t for t, _ in trace]),
-            wall_s=time.perf_counter() - t0,
-        )
+    config = mi.IRLConfig(
+        init=tuple(float(x) for x in init), max_iterations=max_iterations, stop_rule="projected"
+    )
+    return mi.maxent_irl(free=free, demos=grid, config=config, resolution=hallway.GRID_RESOLUTION)
 
 
-def most_likely_path(policy: np.ndarray, *, start: H.Cell, goal: H.Cell) -> np.ndarray:
+def most_likely_path(policy: np.ndarray, *, start: hallway.Cell, goal: hallway.Cell) -> np.ndarray:
     """The policy's mode from ``start``: always the most probable action (first on ties), never
     a cell twice; shape (L, 2)."""
     state, path, seen = tuple(start), [tuple(start)], {tuple(start)}
@@ -176,7 +136,7 @@ def most_likely_path(policy: np.ndarray, *, start: H.Cell, goal: H.Cell) -> np.n
     raise RuntimeError("the most likely path does not reach the goal")
 
 
-def _sample(theta: np.ndarray, free: np.ndarray, lay: H.HallwayLayout, people: np.ndarray,
+def _sample(theta: np.ndarray, free: np.ndarray, lay: hallway.HallwayLayout, people: np.ndarray,
             n: int, rng: np.random.Generator) -> list[np.ndarray]:  # fmt: skip
     sol = mi.solve_policy(
         theta=theta, free=free, start=lay.start_cell, goal=lay.goal_cell, people=people
@@ -197,7 +157,7 @@ def run_participant(
     scene: HallwayScene | None = None,
 ) -> ParticipantResult:
     """Cycle 1, IRL, cycle 2, IRL and the path replay for one participant (Sec. 5.5.3-5.5.4)."""
-    lay = H.layout("one_person")
+    lay = hallway.layout("one_person")
     scene = scene or HallwayScene(lay, [participant])
     scene.people[0].participant = participant
     free = scene.free
@@ -205,8 +165,8 @@ def run_participant(
     rng = np.random.default_rng(seed)
     res = ParticipantResult(participant=participant, people_cell=lay.people_cells[0])
     # cycle 1: straight start-goal paths from 0.4 m right and left of the centre line
-    for start in H.CYCLE1_START_CELLS:
-        path = np.stack([H.cell_centre(start), lay.goal_xy])
+    for start in hallway.CYCLE1_START_CELLS:
+        path = np.stack([hallway.cell_centre(start), lay.goal_xy])
         rec = run_pass(scene, path, force_source=force_source)
         res.cycle1.append(rec)
         res.demos1.append(to_grid_path(rec.xy, free=free, start=start, goal=lay.goal_cell))
@@ -237,6 +197,6 @@ def run_participant(
     return res
 
 
-def path_props(xy: np.ndarray, lay: H.HallwayLayout) -> pdm.PathProperties:
+def path_props(xy: np.ndarray, lay: hallway.HallwayLayout) -> pdm.PathProperties:
     """Fig. 5.11 properties of a world path in a layout (distance to the first person)."""
     return pdm.path_properties(xy, person=lay.people_xy[0], start=lay.start_xy, goal=lay.goal_xy)

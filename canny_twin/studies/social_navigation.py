@@ -19,12 +19,12 @@ import argparse
 import json
 import os
 import platform
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+from canny_twin.atomic import write_json
 from canny_twin.data import passing_demos as pdm
 from canny_twin.learners import grid_mdp
 from canny_twin.learners import maxent_irl as mi
@@ -255,14 +255,13 @@ def run_twin(*, data: Path | None, quick: bool, seed: int, out: Path, write_repl
     ``write_replay`` writes the rerun replay of the first participant (the caller passes
     :func:`canny_twin.replay.push.write_push_replay`: a study imports no replay); without it,
     the section says the replay was skipped."""
-    from canny_twin.scenes import hallway as H
-    from canny_twin.scenes import passing
-    from canny_twin.scenes import people as P
+    from canny_twin.scenes import hallway, passing
+    from canny_twin.scenes import people as people_model
     from canny_twin.studies import interaction as social
 
     t0 = time.perf_counter()
-    population = P.study_population()[: 4 if quick else None]
-    lay = H.layout()
+    population = people_model.study_population()[: 4 if quick else None]
+    lay = hallway.layout()
     scene = passing.HallwayScene(lay, [population[0]])
     results = [
         social.run_participant(
@@ -271,6 +270,34 @@ def run_twin(*, data: Path | None, quick: bool, seed: int, out: Path, write_repl
         )
         for k, p in enumerate(population)
     ]  # fmt: skip
+    props = _twin_path_props(results, lay)
+    # the combined model of Fig. 5.12: one IRL run on the cycle-2 demonstrations of everyone
+    t_comb = time.perf_counter()
+    combined = social._irl(scene.free, [d for r in results for d in r.demos2],
+                      np.array(lay.people_cells), mi.PUBLISHED_INIT, 500)  # fmt: skip
+    combined_s = time.perf_counter() - t_comb
+    section = _twin_section(results, props, combined, combined_s, t0)
+    section["plot"] = str(_plot_twin(out=out, theta=combined.theta).name)
+    section["plot_paths"] = str(_plot_twin_paths(out=out, paths=section["paths"]).name)
+    if write_replay is None:
+        section["replay"] = "skipped: no replay writer given"
+    else:
+        try:
+            rrd = write_replay(out / "social_navigation_push.rrd", participant=0, seed=seed,
+                               result=results[0])  # fmt: skip
+            section["replay"] = str(rrd.name)
+        except ImportError as exc:  # rerun missing: the benchmark still runs
+            section["replay"] = f"skipped: {exc}"
+    _print_twin(section)
+    return section
+
+
+def _twin_path_props(results: list, lay) -> dict[str, list[pdm.PathProperties]]:
+    """Fig. 5.11's path properties of every participant's pushed, learned and preferred paths,
+    and of obstacle avoidance alone."""
+    from canny_twin.scenes import hallway, passing
+    from canny_twin.studies import interaction as social
+
     props: dict[str, list[pdm.PathProperties]] = {
         "cycle2": [], "learned": [], "learned_mode": [], "learned_cells": [], "preferred": [],
         "obstacle": [],
@@ -281,22 +308,22 @@ def run_twin(*, data: Path | None, quick: bool, seed: int, out: Path, write_repl
             social.path_props(passing.grid_to_world_path(c), lay) for c in r.learned_paths
         ]
         props["learned_cells"] += [
-            social.path_props(H.cell_centre(c), lay) for c in r.learned_paths
+            social.path_props(hallway.cell_centre(c), lay) for c in r.learned_paths
         ]
         props["learned_mode"].append(
             social.path_props(passing.grid_to_world_path(r.learned_mode), lay)
         )
         props["preferred"].append(social.path_props(r.preferred_xy, lay))
-    props["obstacle"].append(social.path_props(H.cell_centre(results[0].obstacle_cells), lay))
+    props["obstacle"].append(social.path_props(hallway.cell_centre(results[0].obstacle_cells), lay))
+    return props
+
+
+def _twin_section(results: list, props: dict, combined, combined_s: float, t0: float) -> dict:
+    """The twin section of the results: errors, pushes, path summaries, IRL and participants."""
     errors = [r.learned_min_dist - r.participant.preferred_distance_m for r in results]
     mode_errors = [r.learned_mode_min_dist - r.participant.preferred_distance_m for r in results]
     pushes1 = [rec.pushes for r in results for rec in r.cycle1]
     pushes2 = [rec.pushes for r in results for rec in r.cycle2]
-    # the combined model of Fig. 5.12: one IRL run on the cycle-2 demonstrations of everyone
-    t_comb = time.perf_counter()
-    combined = social._irl(scene.free, [d for r in results for d in r.demos2],
-                      np.array(lay.people_cells), mi.PUBLISHED_INIT, 500)  # fmt: skip
-    combined_s = time.perf_counter() - t_comb
     section = {
         "n_participants": len(results),
         "min_dist_error_m": float(np.mean(np.abs(errors))),
@@ -351,20 +378,13 @@ def run_twin(*, data: Path | None, quick: bool, seed: int, out: Path, write_repl
             "pushes": "cycle2 < cycle1",
         },
     }
-    section["plot"] = str(_plot_twin(out=out, theta=combined.theta).name)
-    section["plot_paths"] = str(_plot_twin_paths(out=out, paths=section["paths"]).name)
-    if write_replay is None:
-        section["replay"] = "skipped: no replay writer given"
-    else:
-        try:
-            rrd = write_replay(out / "social_navigation_push.rrd", participant=0, seed=seed,
-                               result=results[0])  # fmt: skip
-            section["replay"] = str(rrd.name)
-        except ImportError as exc:  # rerun missing: the benchmark still runs
-            section["replay"] = f"skipped: {exc}"
+    return section
+
+
+def _print_twin(section: dict) -> None:
     print("\n== twin: simulated participants, force-feedback cycles ==")
     print(
-        f"participants {len(results)}; learned min distance error "
+        f"participants {section['n_participants']}; learned min distance error "
         f"{section['min_dist_error_m']:.3f} m (target <= {TWIN_TARGET_MIN_DIST_ERROR_M}); "
         f"most likely path {section['mode_min_dist_error_m']:.3f} m"
     )
@@ -378,7 +398,6 @@ def run_twin(*, data: Path | None, quick: bool, seed: int, out: Path, write_repl
             + "".join(f"  {n} {summ[n]['mean']:.2f} ± {summ[n]['std']:.2f}" for n in summ)
         )
     print(f"twin wall time {section['wall_s']:.1f} s")
-    return section
 
 
 def _plot_twin(*, out: Path, theta: np.ndarray) -> Path:
@@ -389,15 +408,15 @@ def _plot_twin(*, out: Path, theta: np.ndarray) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from canny_twin.scenes import hallway as H
+    from canny_twin.scenes import hallway
 
     fig, axes = plt.subplots(3, 2, figsize=(16, 9), constrained_layout=True)
-    x0, y0 = H.GRID_ORIGIN
-    extent = (x0, x0 + H.GRID_SHAPE[0] * H.GRID_RESOLUTION, y0,
-              y0 + H.GRID_SHAPE[1] * H.GRID_RESOLUTION)  # fmt: skip
-    for row, variant in zip(axes, H.VARIANTS, strict=True):
-        lay = H.layout(variant)
-        free = H.hallway_grid(lay)
+    x0, y0 = hallway.GRID_ORIGIN
+    extent = (x0, x0 + hallway.GRID_SHAPE[0] * hallway.GRID_RESOLUTION, y0,
+              y0 + hallway.GRID_SHAPE[1] * hallway.GRID_RESOLUTION)  # fmt: skip
+    for row, variant in zip(axes, hallway.VARIANTS, strict=True):
+        lay = hallway.layout(variant)
+        free = hallway.hallway_grid(lay)
         sol = mi.solve_policy(theta=theta, free=free, start=lay.start_cell,
                               goal=lay.goal_cell, people=np.array(lay.people_cells))  # fmt: skip
         walls = np.where(free, np.nan, 1.0).T
@@ -407,7 +426,7 @@ def _plot_twin(*, out: Path, theta: np.ndarray) -> Path:
         fig.colorbar(im, ax=row[0], label="expected visits")
         row[0].set_title(f"{variant}: propagated policy")
         im = row[1].imshow(sol.state_reward.T, origin="lower", extent=extent, cmap="viridis")
-        nominal = H.cell_centre(np.argwhere(sol.nominal))
+        nominal = hallway.cell_centre(np.argwhere(sol.nominal))
         row[1].plot(nominal[:, 0], nominal[:, 1], "w.", ms=2)
         fig.colorbar(im, ax=row[1], label="state reward r_p + r_d")
         row[1].set_title(f"{variant}: state reward, nominal path (white)")
@@ -481,9 +500,7 @@ def run_ppo(*, data: Path | None, quick: bool, seed: int, out: Path) -> dict:
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from canny_twin.envs import EnvRegistration, register_envs
-    from canny_twin.scenes import hallway as H
-    from canny_twin.scenes import navigation as N
-    from canny_twin.scenes import passing
+    from canny_twin.scenes import hallway, navigation, passing
     from canny_twin.studies import interaction as social
 
     register_envs([EnvRegistration("CannyPush-v0", "canny_twin.envs.push:CannyPushEnv",
@@ -522,9 +539,9 @@ def run_ppo(*, data: Path | None, quick: bool, seed: int, out: Path) -> dict:
         if twin.data.time < 1.5 * twin.control_dt or "f" not in state:
             start = twin.base_pose()[:2]
             path = next(paths)
-            state["f"] = N.PathFollower(np.vstack([start, path[1:]]))
+            state["f"] = navigation.PathFollower(np.vstack([start, path[1:]]))
         pose = twin.base_pose()
-        return N.navigation_twist(state["f"].velocity(pose[:2]), yaw=pose[2],
+        return navigation.navigation_twist(state["f"].velocity(pose[:2]), yaw=pose[2],
                                   yaw_ref=passing.ROBOT_YAW)  # fmt: skip
 
     irl = _push_metrics(env, irl_policy, episodes=episodes, seed=seed + 1000)
@@ -540,7 +557,7 @@ def run_ppo(*, data: Path | None, quick: bool, seed: int, out: Path) -> dict:
         "irl_policy": irl,
         "true_preferred_m": participant.preferred_distance_m,
         "participant": participant.id,
-        "hallway_start": list(H.START_CELL),
+        "hallway_start": list(hallway.START_CELL),
     }
     print("\n== PPO vs IRL policy on CannyPush-v0 ==")
     for key in ("min_dist_m", "pushes", "success", "return"):
@@ -554,13 +571,7 @@ SECTIONS = {"real": run_real, "twin": run_twin, "ppo": run_ppo}
 
 def _write_json(path: Path, payload: dict) -> None:
     """Write atomically: an interrupted run never leaves a file that looks complete."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(payload, f, indent=2)
-        f.write("\n")
-    os.chmod(tmp, 0o644)  # mkstemp creates 0600
-    os.replace(tmp, path)
+    write_json(path, payload, sort_keys=False)
 
 
 def main(argv: list[str] | None = None, *, write_replay=None) -> int:

@@ -1,0 +1,37 @@
+"""Atomic writes: a reader sees the old file or the whole new one, and a failed write leaves
+neither a part nor a temporary file behind."""
+
+from __future__ import annotations
+
+import json
+import stat
+
+import pytest
+
+from canny_twin.atomic import atomic_path, write_json
+
+
+def test_a_failed_write_keeps_the_old_file_and_leaves_no_temporary(tmp_path) -> None:
+    target = tmp_path / "results.json"
+    write_json(target, {"a": 1})
+    with pytest.raises(RuntimeError), atomic_path(target) as tmp:
+        tmp.write_text('{"a": 2, "trunc')
+        raise RuntimeError("interrupted")
+    assert json.loads(target.read_text()) == {"a": 1}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.json"]
+
+
+def test_two_writers_of_one_file_get_their_own_temporary_names(tmp_path) -> None:
+    target = tmp_path / "nested" / "manifest.json"  # the folder is made
+    with atomic_path(target) as first, atomic_path(target) as second:
+        assert first != second and first.parent == second.parent == target.parent
+        first.write_text("1")
+        second.write_text("2")
+    assert target.read_text() == "1"  # the outer block finished last
+    assert stat.S_IMODE(target.stat().st_mode) == 0o644
+
+
+def test_json_is_indented_sorted_and_ends_with_a_newline(tmp_path) -> None:
+    target = tmp_path / "r.json"
+    write_json(target, {"b": 1, "a": [1, 2]})
+    assert target.read_text() == '{\n  "a": [\n    1,\n    2\n  ],\n  "b": 1\n}\n'
