@@ -33,6 +33,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from canny_twin.learners.checks import check_loss, require_int, require_real
 from canny_twin.learners.seeding import seed_everything
 from canny_twin.scenes.mapping import UNKNOWN, extract_patches, validate_map
 
@@ -188,6 +189,12 @@ class TrainConfig:
     patch source applies it (``canny_twin.studies.collision_maps.patch_source``)."""
 
     def __post_init__(self) -> None:
+        require_int("TrainConfig", "epochs", self.epochs, low=1)
+        require_int("TrainConfig", "batch", self.batch, low=1)
+        require_int("TrainConfig", "seed", self.seed, low=0)
+        require_real("TrainConfig", "lr", self.lr, low=0.0, open_low=True)
+        require_real("TrainConfig", "collision_weight", self.collision_weight, low=0.0,
+                     open_low=True)  # fmt: skip
         if self.free_heading not in FREE_HEADINGS:
             raise ValueError(
                 f"free_heading must be one of {FREE_HEADINGS}, got {self.free_heading!r}"
@@ -195,6 +202,22 @@ class TrainConfig:
 
 
 PatchSource = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+def _check_batch(model: nn.Module, patches, labels, *, epoch: int, batch: int) -> None:
+    """A training batch: (len, n, n) finite patches of the model's patch size, labels 0 or 1."""
+    where = f"epoch {epoch + 1}, batch {batch + 1}"
+    p = np.asarray(patches)
+    n = getattr(model, "n", None)
+    if p.ndim != 3 or (n is not None and p.shape[1:] != (n, n)):
+        raise ValueError(f"patches must have shape (len, {n}, {n}) for this model, got "
+                         f"{p.shape} ({where})")  # fmt: skip
+    if len(np.asarray(labels)) != len(p):
+        raise ValueError(f"{len(p)} patches but {len(np.asarray(labels))} labels ({where})")
+    if not np.isfinite(p).all():
+        raise ValueError(f"patches hold NaN or inf ({where}); occupancy values are 0, 0.5, 1")
+    if not np.isin(labels, (0, 1)).all():
+        raise ValueError(f"labels must be 0 (free) or 1 (collision) ({where})")
 
 
 def train(
@@ -229,6 +252,7 @@ def train(
         for lo in range(0, n_examples, config.batch):
             idx = order[lo : lo + config.batch]
             patches, labels = patches_of(idx)
+            _check_batch(model, patches, labels, epoch=epoch, batch=lo // config.batch)
             x = torch.from_numpy(np.ascontiguousarray(patches, dtype=np.float32))[:, None]
             y = torch.from_numpy(np.asarray(labels, dtype=np.int64))
             logits = model(x).flatten(1)
@@ -236,7 +260,10 @@ def train(
             optim.zero_grad(set_to_none=True)
             loss.backward()
             optim.step()
-            loss_sum += float(loss.detach()) * len(idx)
+            value = float(loss.detach())
+            check_loss(f"collision {getattr(model, 'arch', 'model')}", value, epoch=epoch,
+                       batch=lo // config.batch)  # fmt: skip
+            loss_sum += value * len(idx)
             seen += len(idx)
         sched.step()
         if log is not None:

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from canny_twin.learners import grid_mdp
+from canny_twin.learners.checks import require_int, require_real
 from canny_twin.learners.grid_mdp import Cell, GridGraph
 
 #: The public code scales the deviation term by 0.01 so that k's gradient is of order one.
@@ -134,6 +135,18 @@ class IRLConfig:
     """State visitation is propagated until less probability mass than this remains."""
 
     def __post_init__(self) -> None:
+        owner = "IRLConfig"
+        for name in ("learning_rate", "ll_tol", "grad_tol", "vi_tol", "adam_eps"):
+            require_real(owner, name, getattr(self, name), low=0.0, open_low=True)
+        for name in ("weight_decay", "vi_rtol", "min_mass"):
+            require_real(owner, name, getattr(self, name), low=0.0)
+        require_real(owner, "lr_decay", self.lr_decay, low=0.0, high=1.0, open_low=True)
+        require_int(owner, "max_iterations", self.max_iterations, low=1)
+        require_int(owner, "lr_decay_every", self.lr_decay_every, low=1)
+        init = np.asarray(self.init, dtype=float)
+        if init.shape != (4,) or not np.isfinite(init).all():
+            raise ValueError(f"IRLConfig.init must be four finite numbers (c, A, w, k), got "
+                             f"{self.init!r}")  # fmt: skip
         if self.stop_rule not in STOP_RULES:
             raise ValueError(f"stop_rule must be one of {STOP_RULES}, got {self.stop_rule!r}")
 
@@ -439,6 +452,12 @@ def maxent_irl(
     called before each step.
     """
     t0 = time.perf_counter()
+    free = np.asarray(free)
+    if free.ndim != 2 or free.dtype != bool or not free.any():
+        raise ValueError(f"free must be a 2-D boolean grid with a free cell, got {free.dtype} "
+                         f"{free.shape}")  # fmt: skip
+    if len(demos) == 0:
+        raise ValueError("maxent_irl needs at least one demonstration")
     groups = group_demos(free=free, demos=demos)
     theta = np.asarray(config.init, dtype=float).copy()
     beta1, beta2 = config.adam_betas

@@ -31,6 +31,7 @@ import torch
 from numpy.typing import NDArray
 from torch import nn
 
+from canny_twin.learners.checks import check_loss, require_int, require_real, require_rows
 from canny_twin.learners.force_filters import (
     FloatArray,
     ForceSet,
@@ -92,6 +93,18 @@ class TDNNConfig:
     """Seed of the initialization and the batch order (torch and numpy)."""
     threads: int = 2
     """CPU threads torch may use while training."""
+
+    def __post_init__(self) -> None:
+        owner = "TDNNConfig"
+        require_int(owner, "memory", self.memory, low=0)
+        for name in ("hidden", "head", "epochs", "batch_size", "threads"):
+            require_int(owner, name, getattr(self, name), low=1)
+        require_int(owner, "seed", self.seed, low=0)
+        require_real(owner, "lr", self.lr, low=0.0, open_low=True)
+        require_real(owner, "momentum", self.momentum, low=0.0, high=0.999)
+        for name in ("weight_decay", "w_r_over_w_c"):
+            require_real(owner, name, getattr(self, name), low=0.0)
+        require_real(owner, "w_c", self.w_c, low=0.0, open_low=True)
 
     @property
     def channels(self) -> int:
@@ -166,11 +179,27 @@ def _e_force(model: TDNN, x: torch.Tensor, wrench: FloatArray, scale: torch.Tens
     )
 
 
+def _check_set(name: str, data: ForceSet) -> None:
+    """A training or validation set: the same frame count in every array, 6 columns each, all
+    finite (an empty set, a wrong column count or one NaN frame stop here, named)."""
+    n = len(data.ft)
+    for field in ("ft", "imu", "wrench"):
+        a = require_rows(f"{name}.{field}", getattr(data, field), cols=6)
+        if len(a) != n:
+            raise ValueError(f"{name}.{field} has {len(a)} frames, {name}.ft has {n}")
+    for field in ("contact", "episode"):
+        if len(getattr(data, field)) != n:
+            raise ValueError(f"{name}.{field} has {len(getattr(data, field))} frames, ft has {n}")
+
+
 def train_tdnn(
     train: ForceSet, val: ForceSet | None = None, config: TDNNConfig | None = None
 ) -> tuple[TDNNFilter, TrainResult]:
     """Train the TDNN on ``train`` (Eq. 3.30-3.31), keeping the epoch best on ``val``."""
     config = config or TDNNConfig()
+    for name, data in (("train", train), ("val", val)):
+        if data is not None:
+            _check_set(name, data)
     seed_everything(config.seed)
     threads = torch.get_num_threads()
     torch.set_num_threads(config.threads)
@@ -225,7 +254,9 @@ def train_tdnn(
                 loss.backward()
                 nn.utils.clip_grad_norm_(model.parameters(), 10.0)  # guards early SGD steps
                 opt.step()
-                total += float(loss.detach()) * len(b)
+                value = float(loss.detach())
+                check_loss("TDNN", value, epoch=epoch, batch=i // config.batch_size)
+                total += value * len(b)
             sched.step()
             record = {"epoch": float(epoch), "loss": total / len(x)}
             model.eval()
