@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 from gymnasium import logger, spaces
 
+from canny_twin.checks import require_instance
 from canny_twin.gl import display_available
 from canny_twin.robot import constants as C
 from canny_twin.robot.floors import Floor, get_floor
@@ -104,6 +105,9 @@ class CannyEnv(gym.Env[ObsType, np.ndarray]):
     - v0: initial base (Gymnasium 1.4, MuJoCo 4).
     """
 
+    reset_options: ClassVar[frozenset[str]] = frozenset()
+    """The keys ``reset(options=...)`` accepts (an environment that takes some names them)."""
+
     metadata: ClassVar[dict[str, Any]] = {
         "render_modes": list(RENDER_MODES),
         "render_fps": round(C.CONTROL_HZ),
@@ -134,6 +138,8 @@ class CannyEnv(gym.Env[ObsType, np.ndarray]):
             raise ValueError(
                 f"max_ang_vel must be in (0, {C.MAX_ANG_VEL}] rad/s, got {max_ang_vel}"
             )
+        require_instance(type(self).__name__, "noise", noise, (SensorNoise, type(None)))
+        require_instance(type(self).__name__, "floor", floor, (str, Floor))
         if int(width) < 1 or int(height) < 1:
             raise ValueError(f"width and height must be positive, got {width} x {height}")
 
@@ -181,7 +187,19 @@ class CannyEnv(gym.Env[ObsType, np.ndarray]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[ObsType, dict[str, Any]]:
-        """Seed (if given), draw this episode's sensor-noise seed, then ``reset_model``."""
+        """Seed (if given), draw this episode's sensor-noise seed, then ``reset_model``.
+
+        ``options``: None or a dict whose keys the environment knows (:attr:`reset_options`;
+        none by default): an unknown key is an error, not silently ignored."""
+        if options is not None:
+            if not isinstance(options, dict):
+                raise TypeError(f"reset options must be a dict or None, got {options!r}")
+            unknown = sorted(set(options) - set(self.reset_options))
+            if unknown:
+                raise ValueError(
+                    f"unknown reset options {unknown}; {type(self).__name__} takes "
+                    f"{sorted(self.reset_options) or 'none'}"
+                )
         super().reset(seed=seed)
         self.twin.seed_noise(int(self.np_random.integers(_NOISE_SEED_BOUND)))
         observation = self.reset_model()

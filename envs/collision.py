@@ -7,6 +7,7 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 
+from canny_twin.checks import require_real
 from canny_twin.envs.base import CannyEnv
 from canny_twin.robot import constants as C
 from canny_twin.robot.sensors import SensorNoise, laser_directions, laser_scan
@@ -74,8 +75,8 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         self.room = generate_room(room) if isinstance(room, (int, np.integer)) else room
         if not isinstance(self.room, Room):
             raise ValueError(f"room must be a Room or a room seed, got {room!r}")
-        if not force_threshold > 0:
-            raise ValueError(f"force_threshold must be positive, got {force_threshold}")
+        require_real("CannyCollisionEnv", "force_threshold", force_threshold, low=0.0,
+                     open_low=True)  # fmt: skip
         self.force_threshold = float(force_threshold)
         super().__init__(floor=floor, noise=noise, camera_name=camera_name, **kwargs)
         self._contact = RoomContact(self.twin.model, self.twin.ids.robot_bodies)

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from canny_twin.checks import require_bool, require_instance
 from canny_twin.envs.base import DEFAULT_SIZE, CannyEnv
 from canny_twin.robot import constants as C
 from canny_twin.robot.floors import Floor
@@ -181,6 +182,8 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
         height: int = DEFAULT_SIZE,
         camera_name: str | None = "follow",
     ) -> None:
+        require_bool("CannyForceEnv", "motion", motion)
+        require_instance("CannyForceEnv", "press", press, (PressConfig, type(None)))
         if not (math.isfinite(start_radius) and 0.0 <= start_radius <= 4.0):
             raise ValueError(f"start_radius must be in [0, 4] m, got {start_radius}")
         super().__init__(

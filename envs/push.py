@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from canny_twin.checks import require_real
 from canny_twin.envs.base import DEFAULT_SIZE, CannyEnv
 from canny_twin.robot import constants as C
 from canny_twin.robot.floors import Floor
@@ -23,6 +24,7 @@ from canny_twin.scenes.people import Participant, get_participant, study_populat
 
 MAX_PEOPLE = 2
 GOAL_TOLERANCE = 0.2  # m: an episode succeeds this close to the goal cell's centre
+MAX_FORCE_GAIN = 1.0  # s/kg: 30 times the study's k; beyond it a 1 N push asks for > 1 m/s
 OBS_BOUND = 1e4  # finite bounds far outside anything the twin reads (values are clipped)
 
 
@@ -139,8 +141,14 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
             raise ValueError(f"n_people must be 1 or 2, got {n_people}")
         if obstacle and n_people != 1:
             raise ValueError("the obstacle scene (Fig. 5.13, bottom) has one person")
-        if start_offset < 0.0 or goal_tolerance <= 0.0 or force_gain < 0.0:
-            raise ValueError("start_offset, force_gain must be >= 0 and goal_tolerance > 0")
+        owner = "CannyPushEnv"
+        require_real(owner, "start_offset", start_offset, low=0.0)
+        require_real(owner, "goal_tolerance", goal_tolerance, low=0.0, open_low=True)
+        require_real(owner, "force_gain", force_gain, low=0.0, high=MAX_FORCE_GAIN)
+        weights = {"progress_weight": progress_weight, "discomfort_weight": discomfort_weight,
+                   "push_weight": push_weight, "goal_reward": goal_reward}  # fmt: skip
+        for name, value in weights.items():
+            require_real(owner, name, value, low=-math.inf)
         variant = "obstacle" if obstacle else ("two_people" if n_people == 2 else "one_person")
         self.layout = hallway.layout(variant)
         self.participants = _participants(participant, n_people)

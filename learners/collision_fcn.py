@@ -33,7 +33,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from canny_twin.learners.checks import check_loss, require_int, require_real
+from canny_twin.checks import check_loss, require_int, require_real
 from canny_twin.learners.seeding import seed_everything
 from canny_twin.scenes.mapping import UNKNOWN, extract_patches, validate_map
 

@@ -29,8 +29,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from canny_twin.checks import require_int, require_real
 from canny_twin.learners import grid_mdp
-from canny_twin.learners.checks import require_int, require_real
 from canny_twin.learners.grid_mdp import Cell, GridGraph
 
 #: The public code scales the deviation term by 0.01 so that k's gradient is of order one.

@@ -31,7 +31,7 @@ import torch
 from numpy.typing import NDArray
 from torch import nn
 
-from canny_twin.learners.checks import check_loss, require_int, require_real, require_rows
+from canny_twin.checks import check_loss, require_int, require_real, require_rows
 from canny_twin.learners.force_filters import (
     FloatArray,
     ForceSet,

@@ -7,9 +7,9 @@ import dataclasses
 import numpy as np
 import pytest
 
+from canny_twin.checks import check_loss
 from canny_twin.learners import collision_fcn as fcn
 from canny_twin.learners import maxent_irl as mi
-from canny_twin.learners.checks import check_loss
 from canny_twin.learners.force_filters import ForceSet
 from canny_twin.learners.tdnn import TDNNConfig, train_tdnn
 

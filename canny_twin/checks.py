@@ -1,5 +1,5 @@
-"""Input checks of the learners: a bad config, an empty or malformed dataset or a diverging loss
-stops with an error that names what is wrong, before or where it happens."""
+"""Input checks shared by every layer: a bad argument, config or dataset, or a diverging loss,
+stops with an error that names what is wrong, before anything is simulated or trained."""
 
 from __future__ import annotations
 
@@ -27,6 +27,20 @@ def require_real(
     if isinstance(value, bool) or bad:
         interval = f"{'(' if open_low else '['}{low:g}, {high:g}]"
         raise ValueError(f"{owner}.{name} must be a finite number in {interval}, got {value!r}")
+
+
+def require_bool(owner: str, name: str, value: Any) -> None:
+    """``owner.name`` must be a bool (a string such as ``"no"`` is not false)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{owner}.{name} must be True or False, got {value!r}")
+
+
+def require_instance(owner: str, name: str, value: Any, kind: type | tuple[type, ...]) -> None:
+    """``owner.name`` must be an instance of ``kind`` (None is allowed only if it is in kind)."""
+    if not isinstance(value, kind):
+        kinds = kind if isinstance(kind, tuple) else (kind,)
+        names = " or ".join("None" if k is type(None) else k.__name__ for k in kinds)
+        raise TypeError(f"{owner}.{name} must be {names}, got {type(value).__name__} {value!r}")
 
 
 def require_rows(name: str, array: Any, *, cols: int | None = None, ndim: int = 2) -> np.ndarray:
