@@ -38,3 +38,19 @@ def test_reset_refuses_unknown_options() -> None:
         env.reset(seed=0, options="str")
     env.reset(seed=0, options={})  # empty options are fine
     env.close()
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ({"tile_size": 0.01}, r"makes 1,440,000 tiles; at most 10,000"),
+        ({"tile_size": 0.4, "lippage": 0.2}, r"Floor.lippage must be <= 0.005 m"),
+        ({"roughness_rms": 0.5}, r"Floor.roughness_rms must be <= 0.005 m"),
+        ({"friction": 5.0}, r"Floor.friction must be <= 2.0"),
+    ],
+)
+def test_floors_outside_the_tested_range_are_refused_with_the_limit(change, match) -> None:
+    from canny_twin.robot.floors import FLOORS
+
+    with pytest.raises(ValueError, match=match):
+        FLOORS["vinyl"].replace(**change)

@@ -20,6 +20,13 @@ import numpy as np
 from canny_twin.robot import constants as C
 
 
+# The range the twin is tested in (tests/test_physics.py drives on floors up to a quarter of it);
+# beyond it the physics does not carry the robot as a floor would, or the scene gets too large.
+MAX_RELIEF = 0.005  # m, texture RMS, tile lippage and grout depth: a 12th of the wheel radius
+MAX_TILES = 10_000  # tile boxes in the scene (stone: 625); each is a geom the wheels collide with
+MAX_FRICTION = 2.0  # sliding friction; rubber on dry concrete is about 1
+
+
 @dataclass(frozen=True)
 class Floor:
     """A floor as physical parameters; any parameter set builds a valid scene."""
@@ -69,6 +76,22 @@ class Floor:
             raise ValueError("Floor.grout_width must be smaller than Floor.tile_size")
         if self.extent / self.resolution > 4000:
             raise ValueError("Floor.extent / Floor.resolution exceeds 4000 cells per side")
+        for field in ("roughness_rms", "lippage", "grout_depth"):
+            if getattr(self, field) > MAX_RELIEF:
+                raise ValueError(
+                    f"Floor.{field} must be <= {MAX_RELIEF} m (the relief the twin's wheels are "
+                    f"tested on), got {getattr(self, field)!r}"
+                )
+        if self.friction > MAX_FRICTION:
+            raise ValueError(f"Floor.friction must be <= {MAX_FRICTION}, got {self.friction!r}")
+        if self.tile_size:
+            tiles = math.ceil(self.extent / self.tile_size) ** 2
+            if tiles > MAX_TILES:
+                raise ValueError(
+                    f"Floor.tile_size {self.tile_size} m over extent {self.extent} m makes "
+                    f"{tiles:,} tiles; at most {MAX_TILES:,} (a larger tile_size or a smaller "
+                    "extent)"
+                )
 
     @property
     def textured(self) -> bool:
