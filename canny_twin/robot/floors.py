@@ -19,7 +19,6 @@ import numpy as np
 
 from canny_twin.robot import constants as C
 
-
 # The range the twin is tested in (tests/test_physics.py drives on floors up to a quarter of it);
 # beyond it the physics does not carry the robot as a floor would, or the scene gets too large.
 MAX_RELIEF = 0.005  # m, texture RMS, tile lippage and grout depth: a 12th of the wheel radius
