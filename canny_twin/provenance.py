@@ -45,6 +45,23 @@ def versions() -> dict[str, str]:
     return out
 
 
+#: The libraries whose release changes a generated dataset's bytes (the physics and the arrays):
+#: a cached dataset made with other versions of these is regenerated, not reused.
+DATA_PACKAGES = ("mujoco", "numpy")
+
+
+def stale_versions(recorded: dict[str, str] | None) -> dict[str, tuple[str, str]]:
+    """``{package: (recorded, installed)}`` for the :data:`DATA_PACKAGES` whose version in a
+    dataset's manifest (``recorded``) is not the installed one; empty when the data is current."""
+    now = versions()
+    recorded = recorded or {}
+    return {
+        name: (str(recorded.get(name, "missing")).split("+")[0], now[name])
+        for name in DATA_PACKAGES
+        if str(recorded.get(name, "missing")).split("+")[0] != now[name]
+    }
+
+
 def cpu() -> dict[str, object]:
     """The processor: model name and flags that change speed or numerics, and the core count."""
     model, flags = platform.processor() or platform.machine(), set()

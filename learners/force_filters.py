@@ -17,8 +17,8 @@ Conventions follow the dataset (``canny_twin.data.force_format``): ``ft`` is the
 in the sensor frame (F_x, F_y, F_z in N, tau_x, tau_y, tau_z in N m), ``imu`` the base IMU (specific
 force in m/s^2, reading +g on z at rest, then angular rate in rad/s), the target is the
 ground-truth external wrench in the sensor frame. :func:`read_force_set` reads one HDF5 set
-through the format's verified reader (``canny_twin.data.force_format.load``) when it has its
-manifest, and with h5py otherwise.
+through the format's verified reader (``canny_twin.data.force_format.load``), or, asked to,
+a file of another tool with h5py.
 """
 
 from __future__ import annotations
@@ -282,15 +282,23 @@ def _to_force_set(source: object, name: str) -> ForceSet:
     )
 
 
-def read_force_set(path: str | Path) -> ForceSet:
+def read_force_set(path: str | Path, *, verified: bool = True) -> ForceSet:
     """Read one set ``<dir>/<set>.h5`` into a :class:`ForceSet`.
 
-    A set with its manifest is read through the format's verified reader
-    (:func:`canny_twin.data.force_format.load`: size, checksum and format are checked); a set
-    without one (written by other tools, tests) is read from the documented HDF5 datasets.
+    The set is read through the format's verified reader
+    (:func:`canny_twin.data.force_format.load`: its manifest, size, checksum and format are
+    checked), so a file without its manifest (an interrupted or a stale generation) is refused.
+    ``verified=False`` reads a file written by another tool from the documented HDF5 datasets,
+    without a manifest.
     """
     path = Path(path)
-    if manifest_path(path).is_file():
+    if verified:
+        if not manifest_path(path).is_file():
+            raise ValueError(
+                f"force set {path} has no manifest ({manifest_path(path).name}): it is incomplete "
+                "or left from an interrupted generation; regenerate it (canny-twin generate "
+                "force), or pass verified=False for a file written by another tool"
+            )
         return _to_force_set(load(path), path.stem)
     import h5py
 

@@ -35,3 +35,29 @@ def test_json_is_indented_sorted_and_ends_with_a_newline(tmp_path) -> None:
     target = tmp_path / "r.json"
     write_json(target, {"b": 1, "a": [1, 2]})
     assert target.read_text() == '{\n  "a": [\n    1,\n    2\n  ],\n  "b": 1\n}\n'
+
+
+def test_one_writer_per_folder_and_leftovers_of_killed_writers_are_removed(tmp_path) -> None:
+    import subprocess
+    import sys
+
+    from canny_twin.atomic import FolderLocked, folder_lock
+
+    (tmp_path / "set.h5.tmp").write_bytes(b"partial")  # a killed writer's leftovers
+    (tmp_path / ".set.h5.abc123.tmp").write_bytes(b"partial")
+    (tmp_path / "set.h5").write_bytes(b"complete")
+    holder = subprocess.Popen(  # another process holds the folder
+        [sys.executable, "-c", "import sys, time; from canny_twin.atomic import folder_lock\n"
+         f"with folder_lock({str(tmp_path)!r}):\n print('held', flush=True); time.sleep(30)"],
+        stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(FolderLocked, match=rf"pid {holder.pid}"), folder_lock(tmp_path):
+            pass
+    finally:
+        holder.kill()
+        holder.wait()
+    with folder_lock(tmp_path):  # the holder died: its lock went with it
+        names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == [".canny-twin.lock", "set.h5"]

@@ -227,10 +227,20 @@ def test_dataset_is_reproducible_resumable_and_checked(tmp_path: Path, monkeypat
     assert lines == []
     with h5py.File(a, "r") as f:
         assert f.attrs["format"] == "canny-collisions/1"
-    bad = tmp_path / "bad.h5"
-    bad.write_bytes(a.read_bytes()[:1000])
-    with pytest.raises(ValueError, match="truncated|corrupt"):
-        load_dataset(bad)
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "manifest.json").write_text((tmp_path / "a" / "manifest.json").read_text())
+    (bad / a.name).write_bytes(a.read_bytes()[:1000])
+    with pytest.raises(ValueError, match="truncated or corrupt"):
+        load_dataset(bad / a.name)
+    edited = bytearray(a.read_bytes())
+    edited[len(edited) // 2] ^= 0xFF  # one byte inside the arrays
+    (bad / a.name).write_bytes(bytes(edited))
+    with pytest.raises(ValueError, match="sha256 differs from its manifest"):
+        load_dataset(bad / a.name)
+    (bad / "manifest.json").unlink()
+    with pytest.raises(ValueError, match="no manifest.json"):
+        load_dataset(bad / a.name)
 
 
 @pytest.mark.parametrize("yaw_deg", [-45.0, -120.0])

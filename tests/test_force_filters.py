@@ -100,7 +100,9 @@ def test_read_force_set_reads_the_documented_hdf5(tmp_path) -> None:
             h5[key] = getattr(d, key).astype(np.float32)
         h5["contact"] = d.contact.astype(np.uint8)
         h5["episode"] = d.episode.astype(np.int32)
-    s = read_force_set(tmp_path / "x.h5")
+    with pytest.raises(ValueError, match="has no manifest"):  # not a verified set
+        read_force_set(tmp_path / "x.h5")
+    s = read_force_set(tmp_path / "x.h5", verified=False)
     np.testing.assert_allclose(s.ft, d.ft, rtol=1e-6, atol=1e-5)
     assert s.contact.dtype == bool and len(s) == 50
 

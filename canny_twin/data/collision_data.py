@@ -54,11 +54,12 @@ import h5py
 import mujoco
 import numpy as np
 
-from canny_twin.atomic import atomic_path, write_json
+from canny_twin.atomic import atomic_path, folder_lock, remove_temporaries, write_json
 from canny_twin.provenance import sha256
 from canny_twin.robot import constants as C
 from canny_twin.robot.geometry import impact_point_hexagon
 from canny_twin.scenes.mapping import (
+    UNKNOWN,
     Grid,
     front_point,
     ground_truth_map,
@@ -487,8 +488,15 @@ def generate_dataset(
     """
     config = CollisionConfig() if config is None else config
     out = Path(out_dir)
+    with folder_lock(out):  # one writer per folder; what interrupted writers left is removed
+        shards = out / "shards"
+        shards.mkdir(parents=True, exist_ok=True)
+        remove_temporaries(shards)
+        return _generate_locked(out, config, seed, workers, log)
+
+
+def _generate_locked(out: Path, config: CollisionConfig, seed: int, workers: int, log) -> Path:
     shards = out / "shards"
-    shards.mkdir(parents=True, exist_ok=True)
     seeds = config.room_seeds()
     if not seeds:
         raise ValueError("the configuration selects no rooms")
@@ -577,12 +585,15 @@ class CollisionDataset:
         return np.flatnonzero(np.isin(self.examples["room"], np.asarray(rooms)))
 
 
-def load_dataset(path: str | Path) -> CollisionDataset:
+def load_dataset(path: str | Path, *, verified: bool = True) -> CollisionDataset:
     """Read a dataset written by :func:`generate_dataset`; ValueError for a missing,
-    truncated or foreign file."""
+    truncated, edited or foreign file. ``verified`` (the default) checks the file against the
+    sha256 of its ``manifest.json`` first, so no byte that the generator did not write loads."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"collision dataset {path} does not exist")
+    if verified:
+        _verify_against_manifest(path)
     try:
         with h5py.File(path, "r") as f:
             if f.attrs.get("format") != FORMAT:
@@ -603,7 +614,34 @@ def load_dataset(path: str | Path) -> CollisionDataset:
     n = len(examples.get("label", ()))
     if any(len(v) != n for v in examples.values()) or n == 0:
         raise ValueError(f"collision dataset {path} has inconsistent example arrays")
+    valid = np.array([0.0, UNKNOWN, 1.0], dtype=np.float32)
+    for room, grid in occ.items():
+        if not np.isin(grid, valid).all():
+            raise ValueError(
+                f"collision dataset {path}: room {room}'s occupancy holds values other than "
+                "0, 0.5, 1"
+            )
     return CollisionDataset(examples, occ, gt, grids, config)
+
+
+def _verify_against_manifest(path: Path) -> None:
+    mpath = path.parent / "manifest.json"
+    if not mpath.is_file():
+        raise ValueError(
+            f"collision dataset {path} has no manifest.json beside it: it is incomplete or was "
+            "not written by generate_dataset (verified=False reads it unchecked)"
+        )
+    try:
+        manifest = json.loads(mpath.read_text())
+    except (OSError, ValueError) as err:
+        raise ValueError(f"{mpath} is truncated or corrupt: {err}") from err
+    if manifest.get("file") != path.name:
+        raise ValueError(f"{mpath} describes {manifest.get('file')!r}, not {path.name}")
+    if manifest.get("sha256") != sha256(path):
+        raise ValueError(
+            f"collision dataset {path} is truncated or corrupt: its sha256 differs from its "
+            "manifest's (regenerate it)"
+        )
 
 
 # --- command line --------------------------------------------------------------------------------

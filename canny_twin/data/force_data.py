@@ -55,7 +55,7 @@ from typing import Any
 
 import numpy as np
 
-from canny_twin.atomic import atomic_path, write_json
+from canny_twin.atomic import atomic_path, folder_lock, write_json
 from canny_twin.cli_args import (
     make_folder,
     name_list,
@@ -72,6 +72,7 @@ from canny_twin.data.force_format import (  # noqa: F401 (load, ForceDataset: re
     manifest_path,
     sha256,
 )
+from canny_twin.provenance import stale_versions
 from canny_twin.robot import constants as C
 from canny_twin.robot.floors import Floor, get_floor
 from canny_twin.scenes.force_stick import TIP_BUDGET_MOTION, TIP_BUDGET_REST, PressConfig
@@ -376,7 +377,8 @@ def _is_complete(path: Path, spec: ForceSet, floor: Floor, seed: int) -> bool:
         return False
     expected = json.loads(json.dumps(_configuration(spec, floor)))
     return (
-        manifest.get("format") == FORMAT
+        not stale_versions(manifest.get("versions"))  # made with these mujoco and numpy
+        and manifest.get("format") == FORMAT
         and manifest.get("seed") == seed
         and manifest.get("config") == expected
         and manifest.get("bytes") == path.stat().st_size
@@ -448,7 +450,8 @@ def generate(
 
         bar = tqdm(total=spec.frames, desc=spec.name, unit="frame", unit_scale=True)
     try:
-        _generate(spec, floor_obj, Path(out_dir), int(seed), bar.update if bar else None)
+        with folder_lock(out_dir):
+            _generate(spec, floor_obj, Path(out_dir), int(seed), bar.update if bar else None)
     finally:
         if bar is not None:
             bar.close()
@@ -489,50 +492,53 @@ def generate_suite(
     if unknown:
         raise ValueError(f"unknown sets {unknown}; sets are {list(SUITE)}")
     out = Path(out_dir)
-    results: dict[str, dict[str, Any]] = {}
-    jobs = []
-    for name in names:
-        frames = max(1, round(SUITE[name].frames * scale))
-        spec, floor = _resolve(name, frames, None, None, None)
-        s = set_seed(seed, name)
-        path = out / f"{name}.h5"
-        if _is_complete(path, spec, floor, s):
-            results[name] = {**json.loads(manifest_path(path).read_text()), "skipped": True}
-        else:
-            jobs.append((name, frames, s, str(out)))
-    # longest first (an uneven floor costs more per frame): the two workers finish together
-    jobs.sort(key=lambda j: -j[1] * COST.get(SUITE[j[0]].floor, 1.0))
-    total = sum(j[1] for j in jobs)
-    bar = None
-    if progress and jobs:
-        from tqdm import tqdm
+    with folder_lock(out):  # one writer per folder; stale temporaries removed
+        results: dict[str, dict[str, Any]] = {}
+        jobs = []
+        for name in names:
+            frames = max(1, round(SUITE[name].frames * scale))
+            spec, floor = _resolve(name, frames, None, None, None)
+            s = set_seed(seed, name)
+            path = out / f"{name}.h5"
+            if _is_complete(path, spec, floor, s):
+                results[name] = {**json.loads(manifest_path(path).read_text()), "skipped": True}
+            else:
+                jobs.append((name, frames, s, str(out)))
+        # longest first (an uneven floor costs more per frame): the two workers finish together
+        jobs.sort(key=lambda j: -j[1] * COST.get(SUITE[j[0]].floor, 1.0))
+        total = sum(j[1] for j in jobs)
+        bar = None
+        if progress and jobs:
+            from tqdm import tqdm
 
-        bar = tqdm(total=total, desc="force suite", unit="frame", unit_scale=True)
-    try:
-        if workers <= 1 or len(jobs) <= 1:
-            _init_worker(None)
-            for job in jobs:
-                spec, floor = _resolve(job[0], job[1], None, None, None)
-                results[job[0]] = _generate(spec, floor, out, job[2], bar.update if bar else None)
-        elif jobs:
-            methods = mp.get_all_start_methods()
-            ctx = mp.get_context("fork" if "fork" in methods else None)
-            q = ctx.Queue()
-            with ctx.Pool(min(workers, len(jobs)), _init_worker, (q,)) as pool:
-                pending = pool.map_async(_worker, jobs, chunksize=1)
-                while not pending.ready():
-                    try:
-                        done = q.get(timeout=0.1)
-                    except queue.Empty:
-                        continue
-                    if bar is not None:
-                        bar.update(done)
-                for name, manifest in pending.get():
-                    results[name] = manifest
-    finally:
-        if bar is not None:
-            bar.close()
-    return {name: results[name] for name in names}
+            bar = tqdm(total=total, desc="force suite", unit="frame", unit_scale=True)
+        try:
+            if workers <= 1 or len(jobs) <= 1:
+                _init_worker(None)
+                for job in jobs:
+                    spec, floor = _resolve(job[0], job[1], None, None, None)
+                    results[job[0]] = _generate(
+                        spec, floor, out, job[2], bar.update if bar else None
+                    )
+            elif jobs:
+                methods = mp.get_all_start_methods()
+                ctx = mp.get_context("fork" if "fork" in methods else None)
+                q = ctx.Queue()
+                with ctx.Pool(min(workers, len(jobs)), _init_worker, (q,)) as pool:
+                    pending = pool.map_async(_worker, jobs, chunksize=1)
+                    while not pending.ready():
+                        try:
+                            done = q.get(timeout=0.1)
+                        except queue.Empty:
+                            continue
+                        if bar is not None:
+                            bar.update(done)
+                    for name, manifest in pending.get():
+                        results[name] = manifest
+        finally:
+            if bar is not None:
+                bar.close()
+        return {name: results[name] for name in names}
 
 
 # --- command line --------------------------------------------------------------------------------

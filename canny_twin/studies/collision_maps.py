@@ -53,7 +53,7 @@ from canny_twin.data.collision_data import (
     load_dataset,
 )
 from canny_twin.learners import collision_fcn as fcn
-from canny_twin.provenance import REPO, provenance
+from canny_twin.provenance import REPO, provenance, sha256
 from canny_twin.robot import constants as C
 from canny_twin.scenes.mapping import (
     UNKNOWN,
@@ -177,9 +177,12 @@ def train_model(
     info_path = None if cache is None else cache.with_suffix(".json")
     if cache is not None and cache.is_file() and info_path.is_file():
         try:
-            return fcn.load_checkpoint(cache), {**json.loads(info_path.read_text()), "cached": True}
-        except ValueError:
-            pass  # a truncated checkpoint: train again
+            info = json.loads(info_path.read_text())
+            if info.get("sha256") != sha256(cache):  # an edited, truncated or foreign file
+                raise ValueError(f"{cache.name} does not match the checksum in {info_path.name}")
+            return fcn.load_checkpoint(cache), {**info, "cached": True}
+        except ValueError as err:
+            print(f"  {arch} (n={n}): cached checkpoint not used ({err}); training again")
     model = fcn.ARCHS[arch](n)
     if init is not None:
         model.load_state_dict(init.state_dict())
@@ -192,7 +195,7 @@ def train_model(
     if cache is not None:
         cache.parent.mkdir(parents=True, exist_ok=True)
         fcn.save_checkpoint(model, cache)
-        write_text(info_path, json.dumps(info) + "\n")
+        write_text(info_path, json.dumps({**info, "sha256": sha256(cache)}) + "\n")
     return model, {**info, "cached": False}
 
 
