@@ -5,8 +5,9 @@ learners -> studies -> benchmarks/CLI/replay):
 
 ====  =========  ==========================================================================
 0     base       ``canny_twin`` (the package ``__init__``), ``gl``, ``provenance``, ``atomic``,
-                 ``checks``, ``cli_args``, ``_moved``: infrastructure every layer may use; they
-                 import nothing of the package (but ``__init__``'s registration, BY_DESIGN)
+                 ``checks``, ``workers``, ``cli_args``, ``_moved``: infrastructure every layer
+                 may use; they import nothing of the package (but ``__init__``'s registration,
+                 BY_DESIGN)
 1     robot      ``canny_twin.robot``
 2     scenes     ``canny_twin.scenes``
 3     envs       ``canny_twin.envs`` (``envs/``)
@@ -52,7 +53,8 @@ SCRIPTS = REPO / "benchmarks"  # walked for the sys.path / load-by-path rule onl
 
 LAYERS = ("base", "robot", "scenes", "envs", "data", "learners", "studies", "top")
 _BASE = {"canny_twin", "canny_twin.gl", "canny_twin.provenance", "canny_twin.cli_args",
-         "canny_twin._moved", "canny_twin.atomic", "canny_twin.checks"}  # fmt: skip
+         "canny_twin._moved", "canny_twin.atomic", "canny_twin.checks",
+         "canny_twin.workers"}  # fmt: skip
 _PREFIXES = {
     "canny_twin.robot": "robot",
     "canny_twin.scenes": "scenes",

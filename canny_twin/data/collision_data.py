@@ -45,6 +45,7 @@ import json
 import math
 import multiprocessing
 import platform
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -54,7 +55,7 @@ import h5py
 import mujoco
 import numpy as np
 
-from canny_twin.atomic import atomic_path, folder_lock, remove_temporaries, write_json
+from canny_twin.atomic import FolderLocked, atomic_path, folder_lock, remove_temporaries, write_json
 from canny_twin.provenance import sha256
 from canny_twin.robot import constants as C
 from canny_twin.robot.geometry import impact_point_hexagon
@@ -77,6 +78,7 @@ from canny_twin.scenes.rooms import (
     perceives_collision,
     split_seeds,
 )
+from canny_twin.workers import die_with_parent, stop_on_signals
 
 FORMAT = "canny-collisions/1"
 KIND_FRONT, KIND_INSIDE, KIND_IMPACT, KIND_NEAR_MISS = 0, 1, 2, 3
@@ -488,7 +490,9 @@ def generate_dataset(
     """
     config = CollisionConfig() if config is None else config
     out = Path(out_dir)
-    with folder_lock(out):  # one writer per folder; what interrupted writers left is removed
+    # one writer per folder (what interrupted writers left is removed); SIGTERM/SIGHUP stop
+    # the pool with the parent
+    with folder_lock(out), stop_on_signals():
         shards = out / "shards"
         shards.mkdir(parents=True, exist_ok=True)
         remove_temporaries(shards)
@@ -511,7 +515,7 @@ def _generate_locked(out: Path, config: CollisionConfig, seed: int, workers: int
     if jobs:
         if workers > 1:
             ctx = multiprocessing.get_context("spawn" if platform.system() != "Linux" else "fork")
-            with ctx.Pool(workers) as pool:
+            with ctx.Pool(workers, die_with_parent) as pool:
                 for line in pool.imap_unordered(_room_shard, jobs):
                     log(line)
         else:
@@ -694,13 +698,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         default, examples=args.examples, splits=tuple(args.splits), floor=args.floor
     )
     start = time.perf_counter()
-    path = generate_dataset(
-        make_folder(args.out),
-        config,
-        seed=args.seed,
-        workers=args.workers,
-        log=(lambda line: None) if args.quiet else print,
-    )
+    try:
+        path = generate_dataset(
+            make_folder(args.out),
+            config,
+            seed=args.seed,
+            workers=args.workers,
+            log=(lambda line: None) if args.quiet else print,
+        )
+    except FolderLocked as err:
+        print(f"canny-twin generate collision: {err}", file=sys.stderr)
+        return 1
     counts = json.loads((args.out / "manifest.json").read_text())["counts"]
     print(
         f"wrote {path}: {counts['examples']} examples, {counts['positives']} perceived collisions, "

@@ -55,7 +55,7 @@ from typing import Any
 
 import numpy as np
 
-from canny_twin.atomic import atomic_path, folder_lock, write_json
+from canny_twin.atomic import FolderLocked, atomic_path, folder_lock, write_json
 from canny_twin.cli_args import (
     make_folder,
     name_list,
@@ -76,6 +76,7 @@ from canny_twin.provenance import stale_versions
 from canny_twin.robot import constants as C
 from canny_twin.robot.floors import Floor, get_floor
 from canny_twin.scenes.force_stick import TIP_BUDGET_MOTION, TIP_BUDGET_REST, PressConfig
+from canny_twin.workers import die_with_parent, stop_on_signals
 
 RATE_HZ = round(C.CONTROL_HZ)
 EPISODE_FRAMES = (1500, 3000)  # 30 to 60 s
@@ -466,6 +467,11 @@ def _init_worker(q: Any) -> None:
     _QUEUE = q
 
 
+def _init_pool_worker(q: Any) -> None:
+    die_with_parent()  # no orphan writes on after a killed parent
+    _init_worker(q)
+
+
 def _worker(job: tuple[str, int, int, str]) -> tuple[str, dict[str, Any]]:
     name, frames, seed, out_dir = job
     spec, floor = _resolve(name, frames, None, None, None)
@@ -492,7 +498,8 @@ def generate_suite(
     if unknown:
         raise ValueError(f"unknown sets {unknown}; sets are {list(SUITE)}")
     out = Path(out_dir)
-    with folder_lock(out):  # one writer per folder; stale temporaries removed
+    # one writer per folder (stale temporaries removed); SIGTERM/SIGHUP stop the pool too
+    with folder_lock(out), stop_on_signals():
         results: dict[str, dict[str, Any]] = {}
         jobs = []
         for name in names:
@@ -524,7 +531,7 @@ def generate_suite(
                 methods = mp.get_all_start_methods()
                 ctx = mp.get_context("fork" if "fork" in methods else None)
                 q = ctx.Queue()
-                with ctx.Pool(min(workers, len(jobs)), _init_worker, (q,)) as pool:
+                with ctx.Pool(min(workers, len(jobs)), _init_pool_worker, (q,)) as pool:
                     pending = pool.map_async(_worker, jobs, chunksize=1)
                     while not pending.ready():
                         try:
@@ -583,6 +590,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     except ValueError as err:
         parser.error(str(err))
+    except FolderLocked as err:
+        print(f"canny-twin generate force: {err}", file=sys.stderr)
+        return 1
     elapsed = time.perf_counter() - start
     print(
         f"{'set':20s} {'frames':>7s} {'impact':>7s} {'seqs':>5s} {'mean|F|':>8s} "
