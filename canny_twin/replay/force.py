@@ -74,6 +74,42 @@ def _blueprint():
     )
 
 
+def _check_arguments(filters: Mapping[str, object], show: str | None, seconds: float) -> str:
+    """The filter names, the shown one (default ``"nn"`` if present, else the last) and the
+    length; returns the shown filter's name."""
+    if not filters:
+        raise ValueError("write_force_replay needs at least one filter")
+    for name in filters:
+        if name in ("raw", "true"):
+            raise ValueError(f"filter name {name!r} is reserved for the raw and true series")
+    if show is None:
+        show = "nn" if "nn" in filters else list(filters)[-1]
+    if show not in filters:
+        raise ValueError(f"show={show!r} is not one of the filters {sorted(filters)}")
+    if not (np.isfinite(seconds) and seconds > 0):
+        raise ValueError(f"seconds must be positive, got {seconds}")
+    return show
+
+
+def _run_filters(filters, ft, imu, frame, show, series, probs, arrows) -> np.ndarray:
+    """One sample through every filter: its estimate and contact probability into ``series``
+    and ``probs``, an arrow at its impact point when it sees contact; returns the force the
+    LED ring shows (the ``show`` filter's, zero without contact)."""
+    rot, origin = frame
+    led_force = np.zeros(3)
+    for name, f in filters.items():
+        est, p = f.update(ft, imu)
+        est = np.asarray(est, dtype=np.float64)
+        series[name], probs[name] = est, float(p)
+        if p >= CONTACT_P:
+            hit = impact_point_hexagon(est[:3], est[3:])
+            if hit.valid:
+                arrows[name] = _arrow(rot, origin, hit.point, est[:3])
+            if name == show:
+                led_force = est[:3]
+    return led_force
+
+
 def write_force_replay(
     path: str | Path,
     filters: Mapping[str, object],
@@ -94,17 +130,7 @@ def write_force_replay(
     from canny_twin.envs.force import CannyForceEnv, TeleopPolicy
     from canny_twin.replay.recorder import ReplayRecorder
 
-    if not filters:
-        raise ValueError("write_force_replay needs at least one filter")
-    for name in filters:
-        if name in ("raw", "true"):
-            raise ValueError(f"filter name {name!r} is reserved for the raw and true series")
-    if show is None:
-        show = "nn" if "nn" in filters else list(filters)[-1]
-    if show not in filters:
-        raise ValueError(f"show={show!r} is not one of the filters {sorted(filters)}")
-    if not (np.isfinite(seconds) and seconds > 0):
-        raise ValueError(f"seconds must be positive, got {seconds}")
+    show = _check_arguments(filters, show, seconds)
     frames = max(1, round(seconds * CONTROL_HZ))
     env = CannyForceEnv(floor=floor, motion=motion)
     twin = env.twin
@@ -132,17 +158,7 @@ def write_force_replay(
             arrows = {}
             if contact:
                 arrows["true"] = _arrow(rot, origin, np.asarray(info["impact_point"]), true[:3])
-            led_force = zero
-            for name, f in filters.items():
-                est, p = f.update(ft, imu)
-                est = np.asarray(est, dtype=np.float64)
-                series[name], probs[name] = est, float(p)
-                if p >= CONTACT_P:
-                    hit = impact_point_hexagon(est[:3], est[3:])
-                    if hit.valid:
-                        arrows[name] = _arrow(rot, origin, hit.point, est[:3])
-                    if name == show:
-                        led_force = est[:3]
+            led_force = _run_filters(filters, ft, imu, (rot, origin), show, series, probs, arrows)
             for name in errors:
                 errors[name] += abs(float(np.linalg.norm(series[name][:3])) - true_norm)
             scalars = {
