@@ -120,7 +120,11 @@ def test_impact_point_lies_on_the_shell_and_on_the_wrenchs_line_of_action(
     strong = np.linalg.norm(w[:, :3], axis=1) >= 5.0
     entry, valid = impact_points_hexagon(w[strong, :3], w[strong, 3:])
     assert valid.all()
-    assert np.linalg.norm(entry - p[strong], axis=1).max() < 0.005
+    # The wrench is read in the tower's axes while the pushed shell rocks on its mount: at the
+    # press budget in motion (force_stick.TIP_BUDGET_MOTION, 0.55 of the restoring moment) the
+    # shell tilts against the tower by up to 9 mrad in contact in this run (shell_axes), which
+    # moves a point 0.6 m above the mount by 5.3 mm.
+    assert np.linalg.norm(entry - p[strong], axis=1).max() < 0.006
 
 
 # Angle (rad) by which a contact force may seem to leave its friction cone through rounding and

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from canny_twin.data.force_format import load
+
 
 def _children(pid: int) -> list[int]:
     out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(pid)], capture_output=True, text=True)
@@ -31,7 +33,7 @@ def _alive(pid: int) -> bool:
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
 def test_a_stopped_generation_leaves_no_orphan_writing(tmp_path: Path, sig) -> None:
     cmd = [sys.executable, "-m", "canny_twin.data.force_data", "--out", str(tmp_path),
-           "--workers", "2", "--scale", "0.2", "--quiet",
+           "--workers", "2", "--scale", "0.5", "--quiet",
            "--sets", "stone_motion_test,carpet_motion_test"]  # fmt: skip
     parent = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
     workers: list[int] = []
@@ -49,4 +51,7 @@ def test_a_stopped_generation_leaves_no_orphan_writing(tmp_path: Path, sig) -> N
     assert not [p for p in workers if _alive(p)], "workers outlived their parent"
     late = [p.name for p in tmp_path.iterdir() if p.stat().st_mtime > stopped_at + 0.05]
     assert late == [], f"written after the parent exited: {late}"
-    assert not list(tmp_path.glob("*.h5")), "an unfinished set looks complete"
+    finished = sorted(p.stem for p in tmp_path.glob("*.h5"))
+    assert len(finished) < 2, "the stop came after the work: nothing was interrupted"
+    for name in finished:  # a set that is there finished before the stop, and verifies
+        load(tmp_path / f"{name}.h5")
