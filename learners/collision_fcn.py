@@ -35,7 +35,7 @@ from torch import nn
 
 from canny_twin.checks import check_loss, require_int, require_real
 from canny_twin.learners.seeding import seed_everything
-from canny_twin.scenes.mapping import UNKNOWN, extract_patches, validate_map
+from canny_twin.robot.grid_map import UNKNOWN, extract_patches, validate_map
 
 PATCH = 60  # cells: 3 m x 3 m at 0.05 m (Sec. 4.4.2)
 COLLISION_WEIGHT = 2.0  # w of Eq. 4.2
@@ -321,7 +321,7 @@ class _Rotation:
 
     Rotated cell (a, b) holds the map at z0 + R(theta) (b + 1/2, a + 1/2) (cell units), so the
     network output there is the prediction for that point at heading theta (see
-    :func:`canny_twin.scenes.mapping.extract_patches`). Exact for multiples of 90 degrees.
+    :func:`canny_twin.robot.grid_map.extract_patches`). Exact for multiples of 90 degrees.
     """
 
     theta: float

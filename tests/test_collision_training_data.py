@@ -7,7 +7,7 @@ import pytest
 
 from canny_twin.data.collision_data import CollisionDataset
 from canny_twin.learners import collision_fcn as fcn
-from canny_twin.scenes.mapping import Grid, extract_patches
+from canny_twin.robot.grid_map import Grid, extract_patches
 from canny_twin.studies import collision_maps
 
 

@@ -85,11 +85,6 @@ ALLOWED = {
         "the one-release alias finder imports the new path of an old one: removed with the "
         "aliases in the next release"
     ),
-    ("learners/collision_fcn.py", "canny_twin.scenes.mapping"): (
-        "the occupancy-map format (UNKNOWN, validate_map, extract_patches) lives with the "
-        "mapping scene: removed when the format moves where scene and learner both read it "
-        "(issue 13, 'each fact in one place')"
-    ),
 }
 
 

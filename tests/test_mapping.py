@@ -5,18 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from canny_twin.robot.grid_map import FREE, OCCUPIED, UNKNOWN, Grid, extract_patches, validate_map
 from canny_twin.scenes.mapping import (
-    FREE,
-    OCCUPIED,
-    UNKNOWN,
-    Grid,
     count_rays,
-    extract_patches,
     ground_truth_map,
     occupancy_map,
     room_grid,
     ternary_map,
-    validate_map,
 )
 from canny_twin.scenes.rooms import small_room, table_room
 

@@ -16,7 +16,7 @@ into the obstacle along the perceived force, as the public code turns the sensor
 into a map pose (``rotate_impact``, flipped by pi) (label 1), and every second
 of free motion the front point and a random point inside the hexagonal footprint (label 0).
 Patches are cut from the stored maps when training
-(:func:`canny_twin.scenes.mapping.extract_patches`), so a dataset is small.
+(:func:`canny_twin.robot.grid_map.extract_patches`), so a dataset is small.
 
 File format (HDF5, ``format = "canny-collisions/1"``)::
 
@@ -59,9 +59,8 @@ from canny_twin.atomic import FolderLocked, atomic_path, folder_lock, remove_tem
 from canny_twin.provenance import sha256
 from canny_twin.robot import constants as C
 from canny_twin.robot.geometry import impact_point_hexagon
+from canny_twin.robot.grid_map import UNKNOWN, Grid
 from canny_twin.scenes.mapping import (
-    UNKNOWN,
-    Grid,
     front_point,
     ground_truth_map,
     occupancy_map,

@@ -36,10 +36,9 @@ from canny_twin.data.collision_data import (
     stop_and_perceive,
 )
 from canny_twin.robot import constants as C
+from canny_twin.robot.grid_map import UNKNOWN, Grid
 from canny_twin.robot.sensors import laser_directions, laser_scan
 from canny_twin.scenes.mapping import (
-    UNKNOWN,
-    Grid,
     ground_truth_map,
     occupancy_map,
     reachable_poses_mask,

@@ -55,10 +55,8 @@ from canny_twin.data.collision_data import (
 from canny_twin.learners import collision_fcn as fcn
 from canny_twin.provenance import REPO, provenance, sha256
 from canny_twin.robot import constants as C
+from canny_twin.robot.grid_map import UNKNOWN, Grid, extract_patches
 from canny_twin.scenes.mapping import (
-    UNKNOWN,
-    Grid,
-    extract_patches,
     ground_truth_map,
     occupancy_map,
     reachable_poses_mask,
