@@ -239,7 +239,7 @@ def test_dataset_is_reproducible_resumable_and_checked(tmp_path: Path, monkeypat
     with pytest.raises(ValueError, match="sha256 differs from its manifest"):
         load_dataset(bad / a.name)
     (bad / "manifest.json").unlink()
-    with pytest.raises(ValueError, match="no manifest.json"):
+    with pytest.raises(ValueError, match="manifest.json of .* does not exist"):
         load_dataset(bad / a.name)
 
 

@@ -56,6 +56,7 @@ import mujoco
 import numpy as np
 
 from canny_twin.atomic import FolderLocked, atomic_path, folder_lock, remove_temporaries, write_json
+from canny_twin.data.manifests import read_manifest
 from canny_twin.provenance import sha256
 from canny_twin.robot import constants as C
 from canny_twin.robot.geometry import impact_point_hexagon
@@ -629,15 +630,8 @@ def load_dataset(path: str | Path, *, verified: bool = True) -> CollisionDataset
 
 def _verify_against_manifest(path: Path) -> None:
     mpath = path.parent / "manifest.json"
-    if not mpath.is_file():
-        raise ValueError(
-            f"collision dataset {path} has no manifest.json beside it: it is incomplete or was "
-            "not written by generate_dataset (verified=False reads it unchecked)"
-        )
-    try:
-        manifest = json.loads(mpath.read_text())
-    except (OSError, ValueError) as err:
-        raise ValueError(f"{mpath} is truncated or corrupt: {err}") from err
+    hint = "regenerate it with generate_dataset; verified=False reads it unchecked"
+    manifest = read_manifest(mpath, path, hint=hint)
     if manifest.get("file") != path.name:
         raise ValueError(f"{mpath} describes {manifest.get('file')!r}, not {path.name}")
     if manifest.get("sha256") != sha256(path):

@@ -10,7 +10,6 @@ environments it drives).
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from canny_twin.data.manifests import read_manifest
 from canny_twin.provenance import sha256
 
 FORMAT = "canny-force-v1"
@@ -85,16 +85,9 @@ def load(path: str | os.PathLike, *, verify: bool = True) -> ForceDataset:
         raise FileNotFoundError(f"force dataset {path} does not exist")
     manifest = None
     if verify:
-        mpath = manifest_path(path)
-        if not mpath.is_file():
-            raise FileNotFoundError(
-                f"manifest {mpath} of {path} does not exist (an interrupted generation writes "
-                "the manifest last: regenerate the set, or load(..., verify=False))"
-            )
-        try:
-            manifest = json.loads(mpath.read_text())
-        except (OSError, ValueError) as err:
-            raise ValueError(f"manifest {mpath} is not valid JSON: {err}") from err
+        hint = "an interrupted generation writes the manifest last: regenerate the set, or "
+        hint += "load(..., verify=False)"
+        manifest = read_manifest(manifest_path(path), path, hint=hint, missing=FileNotFoundError)
         size = path.stat().st_size
         if size != manifest.get("bytes"):
             raise ValueError(
