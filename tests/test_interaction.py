@@ -106,3 +106,17 @@ def test_cycle1_starts_lie_the_start_offset_either_side_of_the_centre_line() -> 
     centre = hallway.cell_centre(np.array(hallway.layout().start_cell))
     np.testing.assert_allclose(left - centre, [0.0, hallway.CYCLE1_START_OFFSET], atol=1e-12)
     np.testing.assert_allclose(right - centre, [0.0, -hallway.CYCLE1_START_OFFSET], atol=1e-12)
+
+
+def test_a_pass_does_not_depend_on_the_passes_before_it() -> None:
+    lay = hallway.layout()
+    pusher = Participant("t", 0.8, 1, 0.03, 25.0, 0.66)
+    path = np.stack([hallway.cell_centre(np.array(hallway.CYCLE1_START_CELLS[0])), lay.goal_xy])
+    shared = passing.HallwayScene(lay, [pusher])
+    first = passing.run_pass(shared, path, seed=7)
+    passing.run_pass(shared, path, seed=8)  # another run in between, other noise
+    again = passing.run_pass(shared, path, seed=7)
+    fresh = passing.run_pass(passing.HallwayScene(lay, [pusher]), path, seed=7)
+    for rec in (again, fresh):
+        assert rec.pushes == first.pushes
+        np.testing.assert_array_equal(rec.xy, first.xy)

@@ -185,7 +185,6 @@ def write_push_replay(
                 points={"robot_trail": np.array(trail[::5] + [trail[-1]])},
             )
 
-        passing.run_pass(
-            scene, route, force_source=force_source, max_time=max_time, on_step=on_step
-        )
+        passing.run_pass(scene, route, force_source=force_source, max_time=max_time,
+                         on_step=on_step, seed=social.pass_seed(seed, 2, 0))  # fmt: skip
     return path

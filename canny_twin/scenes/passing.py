@@ -106,8 +106,9 @@ class HallwayScene:
             gaps.append(float(np.linalg.norm(xy - p)) - C.SHELL_CIRCUMRADIUS - PERSON_FOOTPRINT)
         return float(min(gaps))
 
-    def reset(self, xy: np.ndarray, *, yaw: float = ROBOT_YAW) -> None:
-        """Robot at rest at ``xy``, people with arms down and no pushes counted.
+    def reset(self, xy: np.ndarray, *, yaw: float = ROBOT_YAW, seed: int | None = None) -> None:
+        """Robot at rest at ``xy``, people with arms down and no pushes counted; with ``seed``
+        the sensor noise restarts from it, so a run does not depend on the runs before it.
 
         Raises ``ValueError`` where the shell would overlap a wall, an obstacle or a person's
         resting body and arms (:meth:`spawn_clearance` < 0): started inside another body the
@@ -119,6 +120,8 @@ class HallwayScene:
                 f"a wall, obstacle or person by {-clearance:.3f} m"
             )
         self.twin.reset(pose=(float(xy[0]), float(xy[1]), yaw))
+        if seed is not None:
+            self.twin.seed_noise(seed)
         for person in self.people:
             person.reset()
             person.rest(self.twin.data)
@@ -158,13 +161,15 @@ def run_pass(
     max_time: float = 40.0,
     pushes_enabled: bool = True,
     on_step: Callable[[HallwayScene, np.ndarray], None] | None = None,
+    seed: int = 0,
 ) -> PassRecord:
     """Drive ``path_xy`` from its first point with the path follower and the people's pushes
     (v_r = v_n + k F, Eq. 5.6-5.7) until the goal or ``max_time``; ``on_step(scene, hand)``
-    is called after every control step (e.g. to record a replay)."""
+    is called after every control step (e.g. to record a replay). ``seed`` seeds the sensor
+    noise: the same path and seed give the same run on any scene, whatever ran on it before."""
     follower = PathFollower(path_xy)
     feedback = ForceFeedback(source=force_source)
-    scene.reset(follower.path[0])
+    scene.reset(follower.path[0], seed=seed)
     twin = scene.twin
     xs, fs = [], []
     discomfort = 0.0

@@ -147,6 +147,12 @@ def _sample(theta: np.ndarray, free: np.ndarray, lay: hallway.HallwayLayout, peo
     ]
 
 
+def pass_seed(seed: int, cycle: int, k: int) -> int:
+    """Sensor-noise seed of pass ``k`` of ``cycle`` (1 or 2) of a participant run with ``seed``:
+    every pass is reproducible alone, whatever ran on the scene before."""
+    return 1000 * int(seed) + 100 * int(cycle) + int(k)
+
+
 def run_participant(
     participant: Participant,
     *,
@@ -165,16 +171,17 @@ def run_participant(
     rng = np.random.default_rng(seed)
     res = ParticipantResult(participant=participant, people_cell=lay.people_cells[0])
     # cycle 1: straight start-goal paths from 0.4 m right and left of the centre line
-    for start in hallway.CYCLE1_START_CELLS:
+    for k, start in enumerate(hallway.CYCLE1_START_CELLS):
         path = np.stack([hallway.cell_centre(start), lay.goal_xy])
-        rec = run_pass(scene, path, force_source=force_source)
+        rec = run_pass(scene, path, force_source=force_source, seed=pass_seed(seed, 1, k))
         res.cycle1.append(rec)
         res.demos1.append(to_grid_path(rec.xy, free=free, start=start, goal=lay.goal_cell))
     irl1 = _irl(free, res.demos1, people, mi.PUBLISHED_INIT, max_iterations)
     res.theta1 = irl1.theta
     # cycle 2: paths sampled from the learned policy (Eq. 5.16), pushes, IRL from theta1
-    for cells in _sample(irl1.theta, free, lay, people, 2, rng):
-        rec = run_pass(scene, grid_to_world_path(cells), force_source=force_source)
+    for k, cells in enumerate(_sample(irl1.theta, free, lay, people, 2, rng)):
+        rec = run_pass(scene, grid_to_world_path(cells), force_source=force_source,
+                       seed=pass_seed(seed, 2, k))  # fmt: skip
         res.cycle2.append(rec)
         res.demos2.append(to_grid_path(rec.xy, free=free, start=lay.start_cell, goal=lay.goal_cell))
     irl2 = _irl(free, res.demos2, people, irl1.theta, max_iterations)
