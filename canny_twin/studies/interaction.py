@@ -94,9 +94,6 @@ class ParticipantResult:
     people_cell: hallway.Cell = hallway.PERSON_CELL
 
 
-projected_gradient = mi.projected_gradient  # the study's stopping rule lives in the learner
-
-
 def _irl(
     free: np.ndarray,
     demos: list[np.ndarray],

@@ -569,11 +569,6 @@ def run_ppo(*, data: Path | None, quick: bool, seed: int, out: Path) -> dict:
 SECTIONS = {"real": run_real, "twin": run_twin, "ppo": run_ppo}
 
 
-def _write_json(path: Path, payload: dict) -> None:
-    """Write atomically: an interrupted run never leaves a file that looks complete."""
-    write_json(path, payload, sort_keys=False)
-
-
 def main(argv: list[str] | None = None, *, write_replay=None) -> int:
     """The benchmark's command line (``benchmarks/social_navigation.py``); exit code 0.
     ``write_replay``: the twin section's push replay writer (:func:`run_twin`)."""
@@ -620,6 +615,6 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> int:
             section = payload["ppo"]
             payload["irl_policy"] = section.pop("irl_policy")
             section.update(section.pop("ppo"))
-    _write_json(target, payload)
+    write_json(target, payload, sort_keys=False)  # atomic: never a file that looks complete
     print(f"\nwrote {args.out / 'social_navigation.json'}")
     return 0
