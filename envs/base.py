@@ -69,8 +69,11 @@ class CannyEnv(gym.Env[ObsType, np.ndarray]):
     ``self.np_random`` only, so ``reset(seed=s)`` fixes the episode.
 
     ## Episode End
-    ``terminated`` comes from ``_terminated`` (default never); truncation is the ``TimeLimit`` set
-    by ``max_episode_steps`` at registration, so ``step`` itself never truncates.
+    ``terminated`` when the task's ``_terminated`` says so (default never) or when the robot
+    tipped over: the base tilts more than ``C.TIPPED_TILT`` (15 deg, past the static tipping angle
+    of 14.6 deg), which in-range commands can cause (a turning drive's centripetal acceleration
+    adds to the controller's ramps); ``info["tipped"]`` tells the two apart. Truncation is the
+    ``TimeLimit`` set by ``max_episode_steps`` at registration, so ``step`` never truncates.
 
     ## Seeding
     ``reset(seed=s)`` seeds ``self.np_random``; every reset draws the sensor-noise seed of the
@@ -191,6 +194,14 @@ class CannyEnv(gym.Env[ObsType, np.ndarray]):
 
         ``options``: None or a dict whose keys the environment knows (:attr:`reset_options`;
         none by default): an unknown key is an error, not silently ignored."""
+        if seed is not None and (
+            isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer))
+        ):
+            raise TypeError(f"reset seed must be None or an int, got {seed!r}")
+        if seed is not None:
+            if seed < 0:
+                raise ValueError(f"reset seed must be >= 0, got {seed}")
+            seed = int(seed)  # Gymnasium takes a Python int only
         if options is not None:
             if not isinstance(options, dict):
                 raise TypeError(f"reset options must be a dict or None, got {options!r}")
@@ -214,9 +225,11 @@ class CannyEnv(gym.Env[ObsType, np.ndarray]):
         self._actuate(command)
         observation = self._get_obs()
         reward, reward_info = self._get_rew(command)
-        terminated = bool(self._terminated())
+        tipped = self._tipped()
+        terminated = tipped or bool(self._terminated())
         info = self._get_info()
         info.update(reward_info)
+        info["tipped"] = tipped
         if self.render_mode == "human":
             self.render()
         return observation, float(reward), terminated, False, info
@@ -278,8 +291,13 @@ class CannyEnv(gym.Env[ObsType, np.ndarray]):
         ``reward_<name>`` terms of ``reward_info`` sum to the reward."""
         raise NotImplementedError
 
+    def _tipped(self) -> bool:
+        """Whether the base tilts past ``C.TIPPED_TILT``: it is falling over, the episode ends."""
+        return self.twin.tilt() > C.TIPPED_TILT
+
     def _terminated(self) -> bool:
-        """Whether the episode ended in a terminal state (default: never)."""
+        """Whether the episode ended in a terminal state of the task (default: never); tipping
+        over ends every environment's episode on top of this."""
         return False
 
     def _get_info(self) -> dict[str, Any]:

@@ -31,7 +31,6 @@ from canny_twin.scenes.force_stick import (
 )
 
 OBS_BOUND = 1e4  # finite observation bounds, far beyond any F/T or IMU reading
-TIPPED_TILT = math.radians(15.0)  # the base tilted more than 15 deg: it is falling
 
 
 class TeleopPolicy:
@@ -146,8 +145,8 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
     after an idle pause. All draws come from ``self.np_random`` (``reset(seed=...)`` fixes them).
 
     ## Episode End
-    Terminates if the base tilts more than 15 deg (tipped over; the press forces are capped so
-    that this does not happen). Truncation by ``max_episode_steps`` at registration.
+    Terminates if the base tilts more than 15 deg (tipped over, ``info["tipped"]``, as every
+    Canny env; the press forces are capped so that a press alone does not do it). Truncation by ``max_episode_steps`` at registration.
 
     ## Arguments
     - ``floor``: preset name (``vinyl``, ``stone``, ``carpet``) or any :class:`Floor`.
@@ -277,9 +276,6 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
         ex, ey, ew = (action - self._twist).tolist()
         error = math.sqrt(ex * ex + ey * ey + ew * ew)
         return -error, {"reward_tracking": -error}
-
-    def _terminated(self) -> bool:
-        return self.twin.tilt() > TIPPED_TILT
 
     def _get_info(self) -> dict[str, Any]:
         wrench, point, contact = self.stick.ground_truth()

@@ -92,7 +92,8 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
     stand with their arms down.
 
     ## Episode End
-    Terminated when the robot is within ``goal_tolerance`` of the goal. Truncated by the
+    Terminated when the robot is within ``goal_tolerance`` of the goal (``info["is_success"]``)
+    or when it tips over (``info["tipped"]``, the base class). Truncated by the
     ``TimeLimit`` of the registration (``max_episode_steps=2000``: 40 s at 50 Hz, more than
     twice the 16 s the study's 0.4 m/s needs).
 

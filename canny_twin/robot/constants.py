@@ -48,6 +48,17 @@ MAX_ANG_ACC = 4.0  # rad/s^2
 # rad/s): the action box of the force and push environments and the teleoperator's limits.
 TELEOP_MAX_LIN_VEL = 0.75
 TELEOP_MAX_ANG_VEL = 1.5
+# Tipping. With the wheels' contact points on a circle of WHEEL_DISTANCE, the nearest edge of the
+# support triangle is WHEEL_DISTANCE * cos(60 deg) = 0.0875 m from the centre, and the whole
+# robot's centre of mass sits 0.336 m above the floor (the compiled model's subtree COM of the
+# base, tests/test_tipping.py). Statically it tips at atan(0.0875 / 0.336) = 14.6 deg, and a
+# steady horizontal acceleration of g * 0.0875 / 0.336 = 2.55 m/s^2 towards an edge lifts a
+# wheel. The velocity controller's ramps (MAX_LIN_ACC per axis) stay below that, but a turning
+# drive adds the centripetal v * omega (1.6 m/s^2 at the teleoperation corner), so in-range
+# commands can tip the twin as they can tip the real 1.3 m tall robot: every environment ends an
+# episode once the base tilts past TIPPED_TILT (the COM is then outside the support triangle)
+# and says so in info["tipped"].
+TIPPED_TILT = math.radians(15.0)
 DRIVE_KV = 1500.0  # N per (m/s) of rim-speed error: velocity servo gain of each wheel motor
 
 # --- Mounting tower and F/T sensor ---------------------------------------------------------------
