@@ -10,7 +10,12 @@ from gymnasium import spaces
 from canny_twin.checks import require_real
 from canny_twin.envs.base import CannyEnv
 from canny_twin.robot import constants as C
-from canny_twin.robot.sensors import SensorNoise, laser_directions, laser_scan
+from canny_twin.robot.sensors import (
+    ExternalForceEstimator,
+    SensorNoise,
+    laser_directions,
+    laser_scan,
+)
 from canny_twin.robot.twin import CannyTwin
 from canny_twin.scenes.mapping import reachable_poses_mask, room_grid, sample_free_poses
 from canny_twin.scenes.rooms import (
@@ -43,18 +48,27 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
     ``self.np_random``.
 
     ## Episode End
-    Terminated when the tared F/T force magnitude exceeds ``force_threshold`` (a perceived
-    collision); truncated by the TimeLimit of the registration.
+    Terminated at a perceived collision: the magnitude of the perceived force exceeds
+    ``force_threshold``, or when the robot tips over (``info["tipped"]``, the base class);
+    truncated by the TimeLimit of the registration. The perceived force is the tared F/T force
+    by default, or, with ``force_filter``, the filter's external-force estimate: the reading with
+    the shell's own inertia and rocking removed, which is what a collision threshold is meant
+    for (the raw reading of a spinning robot crosses 50 N with nothing touched;
+    ``benchmarks/false_alarms.py`` measures the rates per motion type).
 
     ## Info
     ``contact`` the ground-truth contact of any robot geom with the room, ``impact_point`` its
-    world (x, y) (zeros without contact), ``pose``, and ``perceived`` the termination flag.
+    world (x, y) (zeros without contact), ``pose``, ``perceived`` the collision flag,
+    ``perceived_force`` (3,) the force it thresholds (N), ``tipped``.
 
     ## Arguments
     ``room``: a :class:`~canny_twin.scenes.rooms.Room` or a room seed (int); ``force_threshold``
     (N); ``camera_name`` (default ``"overhead"``: steep enough that the room's 2 m walls never hide
     the robot; ``"follow"`` would often look from inside a wall); ``floor``, ``noise``,
-    ``render_mode`` and the rest as the base class.
+    ``render_mode`` and the rest as the base class; ``force_filter``: ``None`` (threshold the
+    tared reading) or an :class:`~canny_twin.robot.sensors.ExternalForceEstimator` (any chapter 3
+    filter, e.g. the shipped TDNN: ``canny_twin.studies.force_filters.shipped_filters()["nn"]``),
+    reset at every episode start and updated at every 50 Hz step.
 
     ## Version History
     - v0: initial version.
@@ -70,6 +84,7 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         floor: str = "vinyl",
         noise: SensorNoise | None = None,
         camera_name: str | None = "overhead",
+        force_filter: ExternalForceEstimator | None = None,
         **kwargs: Any,
     ) -> None:
         self.room = generate_room(room) if isinstance(room, (int, np.integer)) else room
@@ -78,12 +93,19 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         require_real("CannyCollisionEnv", "force_threshold", force_threshold, low=0.0,
                      open_low=True)  # fmt: skip
         self.force_threshold = float(force_threshold)
+        if force_filter is not None and not isinstance(force_filter, ExternalForceEstimator):
+            raise TypeError(
+                "CannyCollisionEnv: force_filter must be None or have update(ft, imu) and "
+                f"reset() (an ExternalForceEstimator), got {type(force_filter).__name__}"
+            )
+        self.force_filter = force_filter
         super().__init__(floor=floor, noise=noise, camera_name=camera_name, **kwargs)
         self._contact = RoomContact(self.twin.model, self.twin.ids.robot_bodies)
         self._grid = room_grid(self.room)
         self._free = reachable_poses_mask(self.room, self._grid)
         self._dirs = laser_directions()
         self._reading = self.twin.read()
+        self._force = self._reading.ft[:3].copy()
         self._scan = np.full(C.LASER_RAYS, C.LASER_RANGE)
         self.observation_space = spaces.Dict(
             {
@@ -101,6 +123,8 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
     def reset_model(self) -> dict[str, np.ndarray]:
         pose = sample_free_poses(self._free, self._grid, 1, self.np_random)[0]
         self.twin.reset(pose=tuple(float(v) for v in pose))
+        if self.force_filter is not None:
+            self.force_filter.reset()
         self._sense()
         return self._get_obs()
 
@@ -109,8 +133,16 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         self._sense()
 
     def _sense(self) -> None:
-        """The step's F/T, IMU and laser readings (their noise draws here)."""
+        """The step's F/T, IMU and laser readings (their noise draws here), and the force the
+        collision threshold sees (the filter advances here, once per step)."""
         self._reading = self.twin.read()
+        reading = self._reading
+        if self.force_filter is None:
+            self._force = reading.ft[:3].copy()
+        else:
+            imu = np.concatenate([reading.imu_acc, reading.imu_gyro])
+            wrench, _ = self.force_filter.update(reading.ft, imu)
+            self._force = np.array(wrench[:3], dtype=np.float64)
         twin = self.twin
         self._scan = laser_scan(
             twin.model,
@@ -136,7 +168,7 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         return 0.0, {}
 
     def _perceived(self) -> bool:
-        return perceives_collision(self._reading.ft, self.force_threshold)
+        return perceives_collision(self._force, self.force_threshold)
 
     def _terminated(self) -> bool:
         return self._perceived()
@@ -148,6 +180,7 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
             "impact_point": point if point is not None else np.zeros(2),
             "pose": self.twin.base_pose(),
             "perceived": self._perceived(),
+            "perceived_force": self._force.copy(),
         }
 
     def _get_reset_info(self) -> dict[str, Any]:

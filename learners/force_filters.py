@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from canny_twin.data.force_format import load, manifest_path
+from canny_twin.robot.sensors import ExternalForceEstimator
 
 __all__ = [
     "CONTACT_FORCE_THRESHOLD",
@@ -65,19 +66,13 @@ FORCE_SETS = (
 
 
 @runtime_checkable
-class ForceFilter(Protocol):
-    """What every force filter offers (structural type: any object with these members fits)."""
+class ForceFilter(ExternalForceEstimator, Protocol):
+    """What every force filter offers (structural type: any object with these members fits):
+    the streaming ``update``/``reset`` of the robot layer's estimator, and a name, a delay and
+    the batch form."""
 
     name: str
     delay: int
-
-    def update(self, ft: FloatArray, imu: FloatArray) -> tuple[FloatArray, float]:
-        """One 50 Hz sample in, (external wrench (6,), contact probability) out."""
-        ...
-
-    def reset(self) -> None:
-        """Forget the past: the next sample starts a new continuous segment."""
-        ...
 
     def filter_sequence(
         self, ft: FloatArray, imu: FloatArray, episode: NDArray[np.integer] | None = None

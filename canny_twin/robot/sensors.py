@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import mujoco
 import numpy as np
@@ -49,6 +50,25 @@ class SensorNoise:
     def sigmas(self) -> np.ndarray:
         """Per-channel sigmas in the order (F, tau, acc, gyro), shape (12,)."""
         return np.repeat([self.force_sigma, self.torque_sigma, self.acc_sigma, self.gyro_sigma], 3)
+
+
+@runtime_checkable
+class ExternalForceEstimator(Protocol):
+    """A streaming estimate of the external wrench from the 50 Hz F/T and IMU readings.
+
+    The structural type an environment takes to perceive contact on the estimate instead of the
+    raw reading (``CannyCollision-v0``'s ``force_filter``): the learned and model-based filters of
+    chapter 3 (:mod:`canny_twin.learners.force_filters`) fit it. Declared here, in the robot
+    layer, so the environments need not import the learners.
+    """
+
+    def update(self, ft: np.ndarray, imu: np.ndarray) -> tuple[np.ndarray, float]:
+        """One sample in (F/T (6,), IMU acc + gyro (6,)), (external wrench (6,), p) out."""
+        ...
+
+    def reset(self) -> None:
+        """Forget the past: the next sample starts a new continuous segment."""
+        ...
 
 
 def ft_from_sensordata(sensordata: np.ndarray, ft_adr: int, axes_adr: int) -> np.ndarray:

@@ -1,0 +1,124 @@
+"""Perceiving collisions on a filter's estimate (CannyCollision-v0's force_filter) and the pure
+bookkeeping of benchmarks/false_alarms.py."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import canny_twin  # noqa: F401  (registers the ids)
+from canny_twin.learners.force_filters import Unfiltered
+from canny_twin.studies import false_alarms as fa
+from canny_twin.studies.force_filters import shipped_filters
+
+DT = 0.02
+
+
+def _contact(n: int, start: int | None) -> np.ndarray:
+    flags = np.zeros(n, dtype=bool)
+    if start is not None:
+        flags[start:] = True
+    return flags
+
+
+def test_a_perception_before_any_contact_is_a_false_alarm() -> None:
+    out = fa.episode_outcome(30, _contact(100, 60), DT)
+    assert out["false"] and out["perceived"] and not out["contact"]
+    assert out["exposure_s"] == pytest.approx(30 * DT)
+
+
+def test_a_perceived_contact_gives_its_delay_and_no_alarm() -> None:
+    out = fa.episode_outcome(55, _contact(100, 50), DT)
+    assert not out["false"] and out["contact"] and not out["missed"]
+    assert out["delay_s"] == pytest.approx(5 * DT)
+    assert out["exposure_s"] == pytest.approx(50 * DT)
+
+
+def test_a_contact_perceived_too_late_or_never_is_missed() -> None:
+    late = fa.episode_outcome(50 + round(fa.DETECT_WINDOW_S / DT) + 1, _contact(200, 50), DT)
+    never = fa.episode_outcome(fa.NEVER, _contact(200, 50), DT)
+    assert late["missed"] and never["missed"] and late["delay_s"] is None
+
+
+def test_a_quiet_drive_counts_its_whole_length_as_exposure() -> None:
+    out = fa.episode_outcome(fa.NEVER, _contact(100, None), DT)
+    assert not (out["false"] or out["perceived"] or out["contact"])
+    assert out["exposure_s"] == pytest.approx(100 * DT)
+
+
+def test_rates_add_the_outcomes_up() -> None:
+    outs = [fa.episode_outcome(30, _contact(100, None), DT)] * 2 + [
+        fa.episode_outcome(fa.NEVER, _contact(100, None), DT)
+    ]
+    r = fa.rates(outs, [False, True, False], [False, False, False])
+    assert r["false"] == 2 and r["perceived"] == 2 and r["false_collision_pct"] == 100.0
+    assert r["false_alarms_per_h"] == pytest.approx(2 / ((30 + 30 + 100) * DT / 3600))
+    assert r["tipped_pct"] == pytest.approx(100 / 3) and r["tipped_free_pct"] == r["tipped_pct"]
+    assert r["missed_pct"] is None
+
+
+def test_first_crossing_is_strictly_above_the_threshold() -> None:
+    force = np.zeros((5, 6))
+    force[2, 0] = 50.0
+    force[3, 1] = 50.1
+    assert fa.first_crossing(force, 50.0) == 3
+    assert fa.first_crossing(np.zeros((4, 6)), 50.0) == fa.NEVER
+
+
+def test_the_env_perceives_on_the_filter_as_the_study_computes_it() -> None:
+    """The study logs with the threshold out of the way and filters offline; the env with the
+    filter in the loop must end at the same step (the threshold does not touch the physics)."""
+    lowpass = shipped_filters()["lowpass"]
+    free = gym.make("CannyCollision-v0", room=43, force_threshold=1e9).unwrapped
+    log = fa.drive(free, "spinning", 5, 300)
+    wrench, _ = lowpass.filter_sequence(log.ft, log.imu)
+    raw_at = fa.first_crossing(log.ft)
+    filtered_at = fa.first_crossing(wrench)
+    assert raw_at != fa.NEVER  # spinning at 2.5 rad/s: the raw reading crosses 50 N
+
+    for filt, expected in ((None, raw_at), (lowpass, filtered_at)):
+        env = gym.make("CannyCollision-v0", room=43, force_filter=filt).unwrapped
+        env.reset(seed=5)
+        policy = fa.make_policy("spinning", env.action_space.high, np.random.default_rng(5))
+        ended = fa.NEVER
+        for k in range(300):
+            _, _, terminated, _, info = env.step(policy(k))
+            if terminated:
+                ended = k
+                assert info["perceived"] or info["tipped"]
+                break
+        assert ended == expected, (filt, ended, expected)
+        if filt is not None:
+            assert ended == fa.NEVER or np.linalg.norm(info["perceived_force"]) > 50.0
+
+
+def test_unfiltered_in_the_loop_is_the_default() -> None:
+    a = gym.make("CannyCollision-v0", room=43).unwrapped
+    b = gym.make("CannyCollision-v0", room=43, force_filter=Unfiltered()).unwrapped
+    a.reset(seed=1), b.reset(seed=1)
+    for _ in range(20):
+        _, _, _, _, ia = a.step(np.array([0.3, 0.0, 0.5]))
+        _, _, _, _, ib = b.step(np.array([0.3, 0.0, 0.5]))
+        np.testing.assert_array_equal(ia["perceived_force"], ib["perceived_force"])
+
+
+def test_a_force_filter_without_update_and_reset_is_refused() -> None:
+    with pytest.raises(TypeError, match="force_filter.*update"):
+        gym.make("CannyCollision-v0", room=43, force_filter="nn")
+
+
+def test_spinning_alarms_the_raw_reading_but_not_the_tdnn() -> None:
+    """Spinning on the spot at the action box' 2.5 rad/s rocks the shell past 50 N with nothing
+    touched; the shipped TDNN's external-force estimate stays below the threshold."""
+    nn = shipped_filters()["nn"]
+    env = gym.make("CannyCollision-v0", room=43, force_threshold=1e9).unwrapped
+    raw_false = nn_false = 0
+    for seed in range(3):
+        log = fa.drive(env, "spinning", 100 + seed, 250)
+        if log.contact.any():
+            continue
+        raw_false += fa.first_crossing(log.ft) != fa.NEVER
+        wrench, _ = nn.filter_sequence(log.ft, log.imu)
+        nn_false += fa.first_crossing(wrench) != fa.NEVER
+    assert raw_false >= 2 and nn_false == 0, (raw_false, nn_false)
