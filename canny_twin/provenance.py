@@ -34,9 +34,16 @@ PACKAGES = (
 )
 
 
+def _own_version() -> str:
+    from canny_twin import __version__  # the package itself, editable installs included
+
+    return __version__
+
+
 def versions() -> dict[str, str]:
-    """Installed versions of :data:`PACKAGES` and Python (``"missing"`` when not installed)."""
-    out = {"python": platform.python_version()}
+    """Installed versions of this package, :data:`PACKAGES` and Python (``"missing"`` when a
+    package is not installed): what every results JSON and dataset manifest records."""
+    out = {"python": platform.python_version(), "canny-twin": _own_version()}
     for name in PACKAGES:
         try:
             out[name] = metadata.version(name).split("+")[0]  # torch's "+cpu" is a build label

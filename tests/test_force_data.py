@@ -37,7 +37,7 @@ def test_file_has_the_documented_datasets_attributes_and_manifest(tiny: Path) ->
     manifest = json.loads(fd.manifest_path(tiny).read_text())
     assert manifest["sha256"] == fd.sha256(tiny) and manifest["frames"] == TINY
     assert manifest["config"]["floor"]["friction"] == 0.9  # the Floor's parameters
-    assert {"mujoco", "numpy", "canny_twin"} <= set(manifest["versions"])
+    assert {"mujoco", "numpy", "canny-twin"} <= set(manifest["versions"])
     assert not list(tiny.parent.glob("*.tmp"))  # atomic: nothing left behind
 
 

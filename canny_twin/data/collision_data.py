@@ -57,7 +57,7 @@ import numpy as np
 
 from canny_twin.atomic import FolderLocked, atomic_path, folder_lock, remove_temporaries, write_json
 from canny_twin.data.manifests import read_manifest
-from canny_twin.provenance import sha256
+from canny_twin.provenance import sha256, versions
 from canny_twin.robot import constants as C
 from canny_twin.robot.geometry import impact_point_hexagon
 from canny_twin.robot.grid_map import UNKNOWN, Grid
@@ -551,24 +551,12 @@ def _generate_locked(out: Path, config: CollisionConfig, seed: int, workers: int
         "config": dataclasses.asdict(config),
         "rooms": seeds,
         "counts": counts,
-        "versions": _versions(),
+        "versions": versions(),
         "generator": GENERATOR,
         "generation_s_this_run": round(generation_s, 2),
     }
     write_json(out / "manifest.json", manifest)
     return path
-
-
-def _versions() -> dict[str, str]:
-    import importlib.metadata as md
-
-    out = {"python": platform.python_version()}
-    for name in ("canny-twin", "mujoco", "numpy", "h5py", "torch"):
-        try:
-            out[name] = md.version(name)
-        except md.PackageNotFoundError:
-            out[name] = "unknown"
-    return out
 
 
 @dataclass

@@ -72,7 +72,7 @@ from canny_twin.data.force_format import (  # noqa: F401 (load, ForceDataset: re
     manifest_path,
     sha256,
 )
-from canny_twin.provenance import stale_versions
+from canny_twin.provenance import stale_versions, versions
 from canny_twin.robot import constants as C
 from canny_twin.robot.floors import Floor, get_floor
 from canny_twin.scenes.force_stick import TIP_BUDGET_MOTION, TIP_BUDGET_REST, PressConfig
@@ -325,21 +325,6 @@ def _write_h5(path: Path, arrays: dict[str, np.ndarray], attrs: dict[str, Any]) 
             f.create_dataset(name, data=arrays[name], track_times=False)
 
 
-def _versions() -> dict[str, str]:
-    import h5py
-    import mujoco
-
-    import canny_twin
-
-    return {
-        "canny_twin": canny_twin.__version__,
-        "mujoco": mujoco.__version__,
-        "numpy": np.__version__,
-        "h5py": h5py.__version__,
-        "python": sys.version.split()[0],
-    }
-
-
 def _configuration(spec: ForceSet, floor: Floor) -> dict[str, Any]:
     from canny_twin.robot.sensors import SensorNoise
     from canny_twin.scenes import force_stick as fs
@@ -419,7 +404,7 @@ def _generate(
         **facts,
         "statistics": statistics(arrays),
         "config": _configuration(spec, floor),
-        "versions": _versions(),
+        "versions": versions(),
         "generation_s": round(time.perf_counter() - start, 3),
     }
     write_json(mpath, manifest)  # last: the set is complete from here on

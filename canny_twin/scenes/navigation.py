@@ -34,6 +34,7 @@ import numpy as np
 
 from canny_twin.robot import constants as C
 from canny_twin.robot.kinematics import world_to_body
+from canny_twin.robot.sensors import ExternalForceEstimator
 
 NAV_SPEED = 0.4  # m/s along the path (Sec. 5.5.3)
 MAX_LATERAL = 0.2  # m/s, |v_n,y| limit (Sec. 5.5.3)
@@ -189,9 +190,15 @@ class ForceFeedback:
     gain: float = FORCE_GAIN
 
     def __post_init__(self) -> None:
-        if isinstance(self.source, str) and self.source not in ("ft", "contact"):
-            raise ValueError(
-                f"force source must be 'ft', 'contact' or a filter, got {self.source!r}"
+        if isinstance(self.source, str):
+            if self.source not in ("ft", "contact"):
+                raise ValueError(
+                    f"force source must be 'ft', 'contact' or a filter, got {self.source!r}"
+                )
+        elif not (isinstance(self.source, ExternalForceEstimator) or callable(self.source)):
+            raise TypeError(
+                "force source must be 'ft', 'contact', a filter with update(ft, imu) and "
+                f"reset(), or a callable (reading, rotation) -> force, got {self.source!r}"
             )
         self._ft = FtForceFilter() if self.source == "ft" else None
         self._contact = ContactForceFilter() if self.source == "contact" else None
@@ -201,7 +208,7 @@ class ForceFeedback:
             self._ft.reset()
         elif self._contact is not None:
             self._contact.reset()
-        elif hasattr(self.source, "reset"):
+        elif isinstance(self.source, ExternalForceEstimator):
             self.source.reset()
 
     def force(self, twin: Any, contact_force: np.ndarray) -> np.ndarray:
@@ -212,7 +219,7 @@ class ForceFeedback:
         _, rotation = twin.sensor_frame()
         if self._ft is not None:
             return self._ft.update_world(reading.ft, reading.imu_acc, rotation)
-        if hasattr(self.source, "update"):
+        if isinstance(self.source, ExternalForceEstimator):
             wrench, _ = self.source.update(reading.ft, np.r_[reading.imu_acc, reading.imu_gyro])
             return (rotation @ np.asarray(wrench, float)[:3])[:2]
         return np.asarray(self.source(reading, rotation), float)[:2]

@@ -1,0 +1,48 @@
+"""The soak test's bookkeeping on a short shard, and (slow) a longer soak of every env."""
+
+from __future__ import annotations
+
+import pytest
+
+from canny_twin.studies import soak
+
+
+def test_a_short_shard_counts_its_steps_and_episodes() -> None:
+    part = soak.run_shard("CannyCollision-v0", "spinning", 400, seed=7)
+    assert part["steps"] == 400
+    assert part["crashes"] == 0 and part["nonfinite"] == 0 and part["mujoco_warnings"] == 0
+    # spinning perceives (raw reading) long before the 750-step limit: episodes end early
+    assert part["episodes"] >= 1 and part["perceived"] >= 1
+
+
+def test_shards_split_the_steps_evenly_over_envs_and_policies() -> None:
+    jobs = soak.shards(["A", "B"], ["p", "q", "r"], 1000, 100)
+    per = {}
+    for env_id, policy, steps, _ in jobs:
+        per[(env_id, policy)] = per.get((env_id, policy), 0) + steps
+    assert set(per.values()) == {167} and len({seed for *_, seed in jobs}) == len(jobs)
+
+
+def test_the_summary_marks_what_failed() -> None:
+    part = {"env": "CannyCollision-v0", "policy": "huge", "steps": 10, "episodes": 2,
+            "crashes": 1, "errors": ["ValueError: x"], "nonfinite": 0, "mujoco_warnings": 0,
+            "tipped": 1, "perceived": 2, "perceived_free": 1}  # fmt: skip
+    res = soak.summarise([part], ["huge"])
+    assert res["soak.tipped_pct.huge"] == 50.0 and res["false_collision_pct.huge"] == 50.0
+    met = soak.targets(res)
+    assert not met["no_crashes"] and not met["steps_ge_1e6"] and met["no_nonfinite"]
+
+
+@pytest.mark.slow
+def test_every_env_soaks_four_thousand_steps_per_policy_cleanly() -> None:
+    from canny_twin.envs import REGISTRATIONS
+
+    parts = [
+        soak.run_shard(reg.id, policy, 4000, seed=i)
+        for i, reg in enumerate(REGISTRATIONS)
+        for policy in soak.SOAK_POLICIES
+    ]
+    res = soak.summarise(parts, soak.SOAK_POLICIES)
+    assert res["soak.steps"] == 4000 * len(parts)
+    assert res["soak.crashes"] == 0, res["errors"]
+    assert res["soak.nonfinite"] == 0 and res["soak.mujoco_warnings"] == 0
