@@ -89,7 +89,7 @@ newest() {  # .venv-newest: the newest versions pyproject allows, torch pinned a
   say "installing the newest allowed versions into $venv"
   # every dependency at its newest allowed release except torch, kept at the CPU build (an
   # eager upgrade would replace it with the multi-GB CUDA build)
-  pip_quiet "$venv" install --upgrade --upgrade-strategy eager -e ".[dev]" "$TORCH"
+  pip_quiet "$venv" install --upgrade --upgrade-strategy eager -e ".[dev,ray]" "$TORCH"
   pip_quiet "$venv" check
   "$venv/bin/python" -m pip freeze --exclude-editable | sed 's/+cpu$//' | sort -f >"$venv/freeze.txt"
   say "versions that differ from $LOCK:"
@@ -103,7 +103,7 @@ lock() {  # resolve pyproject (+ extra pins) in a scratch venv and write require
   make_venv "$venv"
   say "resolving pyproject.toml${*:+ with $*} in $venv"
   pip_quiet "$venv" install "$TORCH"
-  pip_quiet "$venv" install -e ".[dev]" "$@"
+  pip_quiet "$venv" install -e ".[dev,ray]" "$@"
   {
     echo "# The tested dependency set: run.sh installs exactly these (pip install -r)."
     echo "# Made by \`bash run.sh lock${*:+ $*}\` on $(date -u +%F), $("$venv/bin/python" -V), $(uname -m)."

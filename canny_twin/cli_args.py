@@ -159,3 +159,38 @@ def make_folder(path: Path) -> Path:
     """Create an output folder if missing (the rule of :func:`output_folder`)."""
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def add_backend_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--workers``, ``--backend local|ray`` and ``--address`` (the shards' backend)."""
+    from canny_twin.backends import BACKENDS
+
+    parser.add_argument(
+        "--workers", type=positive_int, default=2,
+        help="worker processes, or the CPUs of a local Ray instance (>= 1)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--backend", choices=BACKENDS, default="local",
+        help="where the shards run: a local process pool (default) or Ray "
+        "(pip install 'canny-twin[ray]'); the same seed writes the same bytes on either",
+    )  # fmt: skip
+    parser.add_argument(
+        "--address", default=None,
+        help="a running Ray cluster ('auto' or host:port; with --backend ray); without it "
+        "--backend ray starts a local instance of --workers CPUs",
+    )  # fmt: skip
+
+
+def backend_from_args(parser: argparse.ArgumentParser, args: argparse.Namespace):
+    """The :class:`~canny_twin.backends.Backend` the parsed arguments ask for (exit 2 when they
+    do not fit together, or Ray is asked for and missing)."""
+    from canny_twin.backends import Backend, import_ray
+
+    if args.address is not None and args.backend != "ray":
+        parser.error("argument --address: needs --backend ray")
+    if args.backend == "ray":
+        try:
+            import_ray()
+        except RuntimeError as err:
+            parser.error(f"argument --backend: {err}")
+    return Backend(args.backend, args.workers, args.address)

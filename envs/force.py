@@ -146,7 +146,8 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
 
     ## Episode End
     Terminates if the base tilts more than 15 deg (tipped over, ``info["tipped"]``, as every
-    Canny env; the press forces are capped so that a press alone does not do it). Truncation by ``max_episode_steps`` at registration.
+    Canny env; the press forces are capped so that a press alone does not do it). Truncation
+    by ``max_episode_steps`` at registration.
 
     ## Arguments
     - ``floor``: preset name (``vinyl``, ``stone``, ``carpet``) or any :class:`Floor`.

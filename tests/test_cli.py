@@ -223,8 +223,9 @@ def test_generate_collision_passes_options_and_creates_its_folder(tmp_path, monk
 
     calls = {}
 
-    def fake(out_dir, config, *, seed, workers, log):
-        calls.update(out=Path(out_dir), config=config, seed=seed, workers=workers)
+    def fake(out_dir, config, *, seed, log, backend):
+        calls.update(out=Path(out_dir), config=config, seed=seed, workers=backend.workers)
+        assert backend.kind == "local" and backend.address is None
         assert Path(out_dir).is_dir()
         counts = {"examples": config.examples, "positives": 3}
         (Path(out_dir) / "manifest.json").write_text(json.dumps({"counts": counts}))

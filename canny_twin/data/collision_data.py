@@ -43,8 +43,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import multiprocessing
-import platform
 import sys
 import time
 from collections.abc import Sequence
@@ -56,6 +54,7 @@ import mujoco
 import numpy as np
 
 from canny_twin.atomic import FolderLocked, atomic_path, folder_lock, remove_temporaries, write_json
+from canny_twin.backends import Backend, run_shards
 from canny_twin.data.manifests import read_manifest
 from canny_twin.provenance import sha256, versions
 from canny_twin.robot import constants as C
@@ -78,7 +77,7 @@ from canny_twin.scenes.rooms import (
     perceives_collision,
     split_seeds,
 )
-from canny_twin.workers import die_with_parent, stop_on_signals
+from canny_twin.workers import stop_on_signals
 
 FORMAT = "canny-collisions/1"
 KIND_FRONT, KIND_INSIDE, KIND_IMPACT, KIND_NEAR_MISS = 0, 1, 2, 3
@@ -482,12 +481,16 @@ def generate_dataset(
     seed: int = 0,
     workers: int = 2,
     log=print,
+    backend: Backend | None = None,
 ) -> Path:
     """Generate (or finish) the dataset in ``out_dir``: ``collisions.h5`` and ``manifest.json``.
 
-    Rooms run in ``workers`` processes; finished rooms (valid shards of the same configuration
-    and seed) are reused, so an interrupted run continues. Returns the dataset path.
+    Rooms are the shards: they run in ``workers`` local processes, or on ``backend`` (a
+    :class:`~canny_twin.backends.Backend`, e.g. Ray; the bytes are the same); finished rooms
+    (valid shards of the same configuration and seed) are reused, so an interrupted run
+    continues. Returns the dataset path.
     """
+    backend = Backend(workers=workers) if backend is None else backend
     config = CollisionConfig() if config is None else config
     out = Path(out_dir)
     # one writer per folder (what interrupted writers left is removed); SIGTERM/SIGHUP stop
@@ -496,10 +499,10 @@ def generate_dataset(
         shards = out / "shards"
         shards.mkdir(parents=True, exist_ok=True)
         remove_temporaries(shards)
-        return _generate_locked(out, config, seed, workers, log)
+        return _generate_locked(out, config, seed, backend, log)
 
 
-def _generate_locked(out: Path, config: CollisionConfig, seed: int, workers: int, log) -> Path:
+def _generate_locked(out: Path, config: CollisionConfig, seed: int, backend: Backend, log) -> Path:
     shards = out / "shards"
     seeds = config.room_seeds()
     if not seeds:
@@ -513,14 +516,9 @@ def _generate_locked(out: Path, config: CollisionConfig, seed: int, workers: int
             jobs.append((room_seed, budget, config, seed, str(path)))
     t0 = time.perf_counter()
     if jobs:
-        if workers > 1:
-            ctx = multiprocessing.get_context("spawn" if platform.system() != "Linux" else "fork")
-            with ctx.Pool(workers, die_with_parent) as pool:
-                for line in pool.imap_unordered(_room_shard, jobs):
-                    log(line)
-        else:
-            for job in jobs:
-                log(_room_shard(job))
+        log(f"{len(jobs)} rooms to drive on {backend.describe()}")
+        for _, line in run_shards(_room_shard, jobs, backend):
+            log(line)
     generation_s = time.perf_counter() - t0
     path = out / "collisions.h5"
     counts = {"examples": 0, "positives": 0}
@@ -635,6 +633,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     import argparse
 
     from canny_twin.cli_args import (
+        add_backend_arguments,
+        backend_from_args,
         make_folder,
         name_list,
         non_negative_int,
@@ -672,9 +672,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"(default: {','.join(default.splits)})",
     )
     parser.add_argument("--floor", choices=list(FLOORS), default=default.floor)
-    parser.add_argument("--workers", type=positive_int, default=2, help="worker processes (>= 1)")
+    add_backend_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no line per finished room")
     args = parser.parse_args(argv)
+    backend = backend_from_args(parser, args)
     config = dataclasses.replace(
         default, examples=args.examples, splits=tuple(args.splits), floor=args.floor
     )
@@ -684,8 +685,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             make_folder(args.out),
             config,
             seed=args.seed,
-            workers=args.workers,
             log=(lambda line: None) if args.quiet else print,
+            backend=backend,
         )
     except FolderLocked as err:
         print(f"canny-twin generate collision: {err}", file=sys.stderr)

@@ -46,9 +46,10 @@ import multiprocessing as mp
 import os
 import queue
 import sys
+import threading
 import time
 import zlib
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -56,13 +57,15 @@ from typing import Any
 import numpy as np
 
 from canny_twin.atomic import FolderLocked, atomic_path, folder_lock, write_json
+from canny_twin.backends import Backend, run_shards
 from canny_twin.cli_args import (
+    add_backend_arguments,
+    backend_from_args,
     make_folder,
     name_list,
     non_negative_int,
     output_folder,
     positive_float,
-    positive_int,
 )
 from canny_twin.data.force_format import (  # noqa: F401 (load, ForceDataset: read through here too)
     FIELDS,
@@ -76,7 +79,7 @@ from canny_twin.provenance import stale_versions, versions
 from canny_twin.robot import constants as C
 from canny_twin.robot.floors import Floor, get_floor
 from canny_twin.scenes.force_stick import TIP_BUDGET_MOTION, TIP_BUDGET_REST, PressConfig
-from canny_twin.workers import die_with_parent, stop_on_signals
+from canny_twin.workers import stop_on_signals
 
 RATE_HZ = round(C.CONTROL_HZ)
 EPISODE_FRAMES = (1500, 3000)  # 30 to 60 s
@@ -452,16 +455,55 @@ def _init_worker(q: Any) -> None:
     _QUEUE = q
 
 
-def _init_pool_worker(q: Any) -> None:
-    die_with_parent()  # no orphan writes on after a killed parent
-    _init_worker(q)
-
-
 def _worker(job: tuple[str, int, int, str]) -> tuple[str, dict[str, Any]]:
     name, frames, seed, out_dir = job
     spec, floor = _resolve(name, frames, None, None, None)
     report = (lambda k: _QUEUE.put(k)) if _QUEUE is not None else None
     return name, _generate(spec, floor, Path(out_dir), seed, report)
+
+
+class _BarQueue:
+    """A queue look-alike that updates the progress bar directly (one process, no pool)."""
+
+    def __init__(self, bar: Any) -> None:
+        self.put = bar.update if bar is not None else (lambda k: None)
+
+
+def _run_jobs(jobs: list, backend: Backend, bar: Any) -> Iterator[tuple[str, dict[str, Any]]]:
+    """(name, manifest) of every job as it finishes. Frames reach the bar as they are recorded
+    (through a queue from local workers), on Ray when a whole set is done."""
+    frames = {job[0]: job[1] for job in jobs}
+    pool = backend.kind == "local" and backend.workers > 1 and len(jobs) > 1
+    if not pool:
+        for _, (name, manifest) in run_shards(
+            _worker, jobs, backend, initializer=_init_worker, initargs=(_BarQueue(bar),)
+        ):
+            if backend.kind == "ray" and bar is not None:
+                bar.update(frames[name])
+            yield name, manifest
+        return
+    q = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else None).Queue()
+    stop = threading.Event()
+
+    def drain() -> None:
+        while not stop.is_set():
+            try:
+                done = q.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            if bar is not None:
+                bar.update(done)
+
+    reader = threading.Thread(target=drain, daemon=True)
+    reader.start()
+    try:
+        for _, result in run_shards(
+            _worker, jobs, backend, initializer=_init_worker, initargs=(q,)
+        ):
+            yield result
+    finally:
+        stop.set()
+        reader.join()
 
 
 def generate_suite(
@@ -472,10 +514,13 @@ def generate_suite(
     *,
     sets: Sequence[str] | None = None,
     progress: bool = True,
+    backend: Backend | None = None,
 ) -> dict[str, dict[str, Any]]:
     """Generate the sets of Table 3.1 (all, or ``sets``) at ``scale`` times the thesis' sizes,
-    in ``workers`` processes; sets whose file and manifest exist and verify are skipped.
-    Returns the manifests by set name (``"skipped": True`` for the ones already complete)."""
+    in ``workers`` processes or on ``backend`` (a :class:`~canny_twin.backends.Backend`, e.g.
+    Ray: the same bytes); sets whose file and manifest exist and verify are skipped. Returns the
+    manifests by set name (``"skipped": True`` for the ones already complete)."""
+    backend = Backend(workers=workers) if backend is None else backend
     if not (math.isfinite(scale) and scale > 0.0):
         raise ValueError(f"scale must be positive, got {scale}")
     names = list(SUITE) if sets is None else list(sets)
@@ -505,28 +550,8 @@ def generate_suite(
 
             bar = tqdm(total=total, desc="force suite", unit="frame", unit_scale=True)
         try:
-            if workers <= 1 or len(jobs) <= 1:
-                _init_worker(None)
-                for job in jobs:
-                    spec, floor = _resolve(job[0], job[1], None, None, None)
-                    results[job[0]] = _generate(
-                        spec, floor, out, job[2], bar.update if bar else None
-                    )
-            elif jobs:
-                methods = mp.get_all_start_methods()
-                ctx = mp.get_context("fork" if "fork" in methods else None)
-                q = ctx.Queue()
-                with ctx.Pool(min(workers, len(jobs)), _init_pool_worker, (q,)) as pool:
-                    pending = pool.map_async(_worker, jobs, chunksize=1)
-                    while not pending.ready():
-                        try:
-                            done = q.get(timeout=0.1)
-                        except queue.Empty:
-                            continue
-                        if bar is not None:
-                            bar.update(done)
-                    for name, manifest in pending.get():
-                        results[name] = manifest
+            for name, manifest in _run_jobs(jobs, backend, bar):
+                results[name] = manifest
         finally:
             if bar is not None:
                 bar.close()
@@ -558,9 +583,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         default="all",
         help=f"comma-separated set names, or 'all' (default); sets: {', '.join(SUITE)}",
     )
-    parser.add_argument("--workers", type=positive_int, default=2, help="worker processes (>= 1)")
+    add_backend_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
+    backend = backend_from_args(parser, args)
     make_folder(args.out)
     sets = args.sets
     start = time.perf_counter()
@@ -570,6 +596,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             seed=args.seed,
             scale=args.scale,
             workers=args.workers,
+            backend=backend,
             sets=sets,
             progress=not args.quiet,
         )

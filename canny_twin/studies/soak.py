@@ -1,6 +1,6 @@
 """Soak test: every environment under violent scripted drivers for a million steps (issue 14).
 
-    python benchmarks/soak.py [--steps 1000000] [--workers 2]
+    python benchmarks/soak.py [--steps 1000000] [--workers 2] [--backend local|ray]
 
 Each registered id runs each soak policy of :mod:`canny_twin.studies.drive_policies` (uniform,
 corners, sign-flip, spinning, huge: actions up to 1e6, which the env clips) for an equal share
@@ -24,14 +24,15 @@ from __future__ import annotations
 import argparse
 import math
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
 
 from canny_twin.atomic import write_json
+from canny_twin.backends import run_shards
+from canny_twin.cli_args import add_backend_arguments, backend_from_args
 from canny_twin.provenance import REPO, provenance
-from canny_twin.workers import die_with_parent, stop_on_signals
+from canny_twin.workers import stop_on_signals
 
 RESULTS = REPO / "results"
 SOAK_POLICIES = ("uniform", "corners", "sign_flip", "spinning", "huge")
@@ -105,6 +106,10 @@ def run_shard(env_id: str, policy: str, steps: int, seed: int) -> dict:
     return out
 
 
+def _shard(job: tuple[str, str, int, int]) -> dict:
+    return run_shard(*job)
+
+
 def shards(env_ids, policies, total: int, shard: int) -> list[tuple[str, str, int, int]]:
     """(env_id, policy, steps, seed) shards: an equal share of ``total`` per (env, policy)."""
     per = math.ceil(total / (len(env_ids) * len(policies)))
@@ -153,24 +158,23 @@ def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=TARGET_STEPS, help="env steps in all")
     parser.add_argument("--shard", type=int, default=20_000, help="steps per worker task")
-    parser.add_argument("--workers", type=int, default=2)
+    add_backend_arguments(parser)
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
-    if args.steps < 1 or args.shard < 1 or args.workers < 1:
-        parser.error("--steps, --shard and --workers must be >= 1")
+    if args.steps < 1 or args.shard < 1:
+        parser.error("--steps and --shard must be >= 1")
     ids = [reg.id for reg in REGISTRATIONS]
     jobs = shards(ids, SOAK_POLICIES, args.steps, args.shard)
     start = time.perf_counter()
     parts = []
-    with stop_on_signals(), ProcessPoolExecutor(args.workers, initializer=die_with_parent) as pool:
-        futures = [pool.submit(run_shard, *job) for job in jobs]
-        for i, fut in enumerate(as_completed(futures), 1):
-            parts.append(fut.result())
+    backend = backend_from_args(parser, args)
+    with stop_on_signals():
+        for i, (_, part) in enumerate(run_shards(_shard, jobs, backend), 1):
+            parts.append(part)
             done = sum(p["steps"] for p in parts)
             rate = done / (time.perf_counter() - start)
-            print(
-                f"\r{i}/{len(jobs)} shards, {done:,} steps, {rate:,.0f} steps/s", end="", flush=True
-            )
+            line = f"{i}/{len(jobs)} shards, {done:,} steps, {rate:,.0f} steps/s"
+            print("\r" + line, end="", flush=True)
     print()
     res = summarise(parts, SOAK_POLICIES)
     res.update(
@@ -178,6 +182,7 @@ def main(argv: list[str] | None = None) -> dict:
             "wall_s": time.perf_counter() - start,
             "steps_per_s": res["soak.steps"] / (time.perf_counter() - start),
             "workers": args.workers,
+            "backend": backend.describe(),
             "per_env": {
                 env_id: {
                     policy: {

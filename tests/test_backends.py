@@ -1,0 +1,98 @@
+"""The shards' backends: a local pool and Ray write the same bytes, a killed Ray worker's shard
+is retried to the same dataset, and an interrupted run resumes from its finished shards."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from canny_twin import cli
+from canny_twin.backends import Backend, ensure_ray, run_shards
+from canny_twin.data import collision_data as cd
+from canny_twin.data import force_data as fd
+from canny_twin.studies.scale_out import kill_first_task
+
+SMALL = cd.CollisionConfig(examples=40, n_rooms=6, map_poses=5)
+FORCE_SETS = ["vinyl_rest_test", "carpet_motion_test"]
+
+
+def _square(x: int) -> int:
+    return x * x
+
+
+def test_a_backend_says_what_is_wrong_with_it() -> None:
+    with pytest.raises(ValueError, match="backend must be one of"):
+        Backend("spark")
+    with pytest.raises(ValueError, match="workers must be an int >= 1"):
+        Backend("local", 0)
+    with pytest.raises(ValueError, match="use it with backend 'ray'"):
+        Backend("local", 2, "auto")
+
+
+def test_local_shards_come_back_with_their_index() -> None:
+    for workers in (1, 2):
+        got = dict(run_shards(_square, [1, 2, 3, 4], Backend("local", workers)))
+        assert got == {0: 1, 1: 4, 2: 9, 3: 16}
+
+
+def test_the_cli_refuses_an_address_without_ray(capsys) -> None:
+    with pytest.raises(SystemExit) as stop:
+        cli.main(["generate", "collision", "--address", "auto", "--out", "/tmp/x-never"])
+    assert stop.value.code == 2
+    assert "--address: needs --backend ray" in capsys.readouterr().err
+
+
+# --- Ray (an optional dependency: these skip without it) ---------------------------------------
+
+
+@pytest.fixture(scope="module")
+def ray():
+    pytest.importorskip("ray")
+    ray = ensure_ray(Backend("ray", 2))  # a local instance of 2 CPUs, as CI's machine has
+    yield ray
+    ray.shutdown()
+
+
+def test_ray_runs_the_shards_with_their_index(ray) -> None:
+    # a library function: Ray's workers import it by name (a test module is not importable)
+    got = dict(run_shards(json.dumps, [[3], {"a": 4}, 5], Backend("ray", 2)))
+    assert got == {0: "[3]", 1: '{"a": 4}', 2: "5"}
+
+
+def test_collision_data_has_the_same_bytes_on_ray_even_with_a_worker_killed(ray, tmp_path) -> None:
+    local = cd.generate_dataset(tmp_path / "local", SMALL, seed=3, backend=Backend("local", 2))
+    killed: list = []
+    hunter = kill_first_task("_room_shard", killed)
+    on_ray = cd.generate_dataset(tmp_path / "ray", SMALL, seed=3, backend=Backend("ray", 2))
+    hunter.join(timeout=1)
+    assert killed, "no Ray worker was seen running a room"
+    assert fd.sha256(on_ray) == fd.sha256(local)
+    for shard in (tmp_path / "local" / "shards").glob("*.h5"):
+        assert fd.sha256(tmp_path / "ray" / "shards" / shard.name) == fd.sha256(shard)
+
+
+def test_an_interrupted_ray_run_resumes_from_its_finished_rooms(ray, tmp_path) -> None:
+    out = tmp_path / "data"
+    first = cd.generate_dataset(out, SMALL, seed=4, backend=Backend("ray", 2))
+    digest = fd.sha256(first)
+    shards = sorted((out / "shards").glob("*.h5"))
+    kept = {s: s.stat().st_mtime_ns for s in shards[1:]}
+    shards[0].unlink()  # as if the driver stopped before this room finished
+    (out / "manifest.json").unlink()
+    lines: list[str] = []
+    again = cd.generate_dataset(out, SMALL, seed=4, backend=Backend("ray", 2), log=lines.append)
+    assert lines[0].startswith("1 rooms to drive")
+    assert all(s.stat().st_mtime_ns == t for s, t in kept.items())
+    assert fd.sha256(again) == digest
+
+
+def test_force_sets_have_the_same_bytes_on_ray(ray, tmp_path) -> None:
+    def digests(backend):
+        out = tmp_path / backend.kind
+        got = fd.generate_suite(out, scale=0.01, sets=FORCE_SETS, progress=False, backend=backend)
+        return {name: m["sha256"] for name, m in got.items()}
+
+    assert digests(Backend("ray", 2)) == digests(Backend("local", 2))
+    manifest = json.loads((tmp_path / "ray" / "vinyl_rest_test.json").read_text())
+    assert manifest["sha256"] == fd.sha256(tmp_path / "ray" / "vinyl_rest_test.h5")
