@@ -74,6 +74,7 @@ def _local(
     workers: int,
     initializer: Callable[..., None] | None,
     initargs: tuple,
+    fresh: bool,
 ) -> Iterator[tuple[int, Any]]:
     if workers <= 1 or len(jobs) <= 1:
         if initializer is not None:
@@ -81,7 +82,8 @@ def _local(
         for index, job in enumerate(jobs):
             yield index, fn(job)
         return
-    ctx = multiprocessing.get_context("fork" if platform.system() == "Linux" else "spawn")
+    fork = platform.system() == "Linux" and not fresh
+    ctx = multiprocessing.get_context("fork" if fork else "spawn")
     with ctx.Pool(min(workers, len(jobs)), _pool_init, (initializer, initargs)) as pool:
         yield from pool.imap_unordered(functools.partial(_call, fn), list(enumerate(jobs)))
 
@@ -138,13 +140,16 @@ def run_shards(
     *,
     initializer: Callable[..., None] | None = None,
     initargs: tuple = (),
+    fresh: bool = False,
 ) -> Iterator[tuple[int, Any]]:
     """``(index, fn(jobs[index]))`` for every job, in the order they finish.
 
     ``fn`` must be a module-level function of one picklable argument that writes its output
     atomically (a rerun of a shard is then harmless). ``initializer(*initargs)`` runs once in
-    every local worker process (not on Ray, where per-worker state is not shared)."""
+    every local worker process (not on Ray, where per-worker state is not shared). ``fresh``:
+    local workers are spawned, not forked (for shards that train with torch: a fork of a
+    process whose OpenMP threads ran may hang in the child)."""
     backend = backend or Backend()
     if backend.kind == "ray":
         return _ray(fn, jobs, backend)
-    return _local(fn, jobs, backend.workers, initializer, initargs)
+    return _local(fn, jobs, backend.workers, initializer, initargs, fresh)

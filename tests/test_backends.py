@@ -96,3 +96,39 @@ def test_force_sets_have_the_same_bytes_on_ray(ray, tmp_path) -> None:
     assert digests(Backend("ray", 2)) == digests(Backend("local", 2))
     manifest = json.loads((tmp_path / "ray" / "vinyl_rest_test.json").read_text())
     assert manifest["sha256"] == fd.sha256(tmp_path / "ray" / "vinyl_rest_test.h5")
+
+
+def test_the_memory_sweep_gives_the_same_figures_on_any_backend(tmp_path) -> None:
+    """Fig. 3.8's networks as shards: two spawned workers give the serial run's e_F, in order."""
+    from canny_twin.studies import force_filters as ff
+
+    data = tmp_path / "suite"
+    fd.generate_suite(data, scale=0.004, sets=list(ff.SWEEP_SETS), progress=False, workers=1)
+    args = ff.Args(memories=(0, 3), sweep_epochs=1, workers=1)
+    serial = ff._memory_sweep(args, data)
+    parallel = ff._memory_sweep(ff.Args(memories=(0, 3), sweep_epochs=1, workers=2), data)
+    assert serial == parallel and len(serial["imu"]) == len(serial["no_imu"]) == 2
+    assert serial["imu"] != serial["no_imu"]  # the IMU changes the network's inputs
+
+
+def test_the_receptive_field_sweep_gives_the_same_figures_on_any_backend(tmp_path) -> None:
+    """Fig. 4.6's networks as shards: two spawned workers give the in-process run's APs."""
+    import numpy as np
+
+    from canny_twin.learners import collision_fcn as fcn
+    from canny_twin.scenes.rooms import split_seeds
+    from canny_twin.studies import collision_maps as cm
+
+    config = cd.CollisionConfig(examples=60, n_rooms=6, map_poses=5, splits=("train", "val"))
+    data = cd.load_dataset(cd.generate_dataset(tmp_path / "d", config, seed=1, workers=1,
+                                               log=lambda line: None))  # fmt: skip
+    perm = np.random.default_rng(0).permutation(data.select(split_seeds("train", n_rooms=6)))
+    val = split_seeds("val", n_rooms=6)
+    cfg = fcn.TrainConfig(epochs=1, batch=16)
+
+    def sweep(backend, models):
+        return cm._fig4_6(data, perm, val, cfg, True, tmp_path / models, "t", backend)
+
+    serial = sweep(Backend("local", 1), "m1")
+    parallel = sweep(Backend("local", 2), "m2")
+    assert serial == parallel and len(serial["known"]) == len(cm.QUICK["fig4_6_sizes"])

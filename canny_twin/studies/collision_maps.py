@@ -43,6 +43,8 @@ import torch
 from scipy import ndimage
 
 from canny_twin.atomic import write_json, write_text
+from canny_twin.backends import BACKENDS, Backend, run_shards
+from canny_twin.cli_args import backend_from_args
 from canny_twin.data.collision_data import (
     NEAR_MISS,
     CollisionConfig,
@@ -505,6 +507,13 @@ def _parser() -> argparse.ArgumentParser:
         default=1,
         help="torch threads for training (1: small convolutions only contend on 2 shared cores)",
     )
+    parser.add_argument(
+        "--workers", type=int, default=1,
+        help="processes (or Ray CPUs) for the Fig. 4.6 sweep's networks, one thread each",
+    )  # fmt: skip
+    parser.add_argument("--backend", choices=BACKENDS, default="local",
+                        help="where the sweep's networks train: local or ray")  # fmt: skip
+    parser.add_argument("--address", default=None, help="a running Ray cluster (with ray)")
     return parser
 
 
@@ -594,23 +603,44 @@ def _segmentation_times(dilated, lenet, occ: np.ndarray, rng, threads: int, res:
     torch.set_num_threads(threads)
 
 
+def fig4_6_network(job: tuple) -> tuple[float, float]:
+    """One network of Fig. 4.6 (a shard of the sweep): the dilated FCN of receptive field ``n``
+    trained (or loaded from ``cache``) on one thread, and its AP on the known and unknown
+    examples."""
+    data, fit, known, unknown, cfg, n, cache = job
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # the same figures wherever it runs
+    try:
+        model, _ = train_model("dilated_fcn", data, fit, cfg, n=n, cache=cache)
+        aps = []
+        for sel in (known, unknown):
+            src, _ = patch_source(data, sel, n)
+            p, y = src(np.arange(len(sel)))
+            aps.append(average_precision(fcn.classify_patches(model, p), y))
+    finally:
+        torch.set_num_threads(threads)
+    return aps[0], aps[1]
+
+
 def _fig4_6(
-    data: CollisionDataset, perm: np.ndarray, val_rooms, cfg, quick: bool, models: Path, tag: str
-) -> dict:
+    data: CollisionDataset, perm: np.ndarray, val_rooms, cfg, quick: bool, models: Path, tag: str,
+    backend: Backend | None = None,
+) -> dict:  # fmt: skip
     """4. Fig. 4.6: AP against the receptive field, on held-out train examples (known) and the
-    validation rooms (unknown); ``perm`` is the shuffled train-room index."""
+    validation rooms (unknown); ``perm`` is the shuffled train-room index. Each network is a
+    shard on ``backend`` (default: in this process)."""
     sizes = QUICK["fig4_6_sizes"] if quick else (20, 32, 40, 48, 60, 80, 100)
     fig_cfg = dataclasses.replace(cfg, epochs=QUICK["fig4_6_epochs"] if quick else cfg.epochs)
     known, fit = perm[: len(perm) // 5], perm[len(perm) // 5 :]
     unknown = data.select(val_rooms)
     fig46 = {"n": list(sizes), "known": [], "unknown": [], "epochs": fig_cfg.epochs}
-    for n in sizes:
-        cache = models / f"fig46_n{n}_e{fig_cfg.epochs}_{tag}.pt"
-        model, _ = train_model("dilated_fcn", data, fit, fig_cfg, n=n, cache=cache)
-        for name, sel in (("known", known), ("unknown", unknown)):
-            src, _ = patch_source(data, sel, n)
-            p, y = src(np.arange(len(sel)))
-            fig46[name].append(average_precision(fcn.classify_patches(model, p), y))
+    jobs = [
+        (data, fit, known, unknown, fig_cfg, n, models / f"fig46_n{n}_e{fig_cfg.epochs}_{tag}.pt")
+        for n in sizes
+    ]
+    aps = dict(run_shards(fig4_6_network, jobs, backend or Backend(workers=1), fresh=True))
+    fig46["known"] = [aps[i][0] for i in range(len(sizes))]
+    fig46["unknown"] = [aps[i][1] for i in range(len(sizes))]
     for name, sel in (("known", known), ("unknown", unknown)):
         src, _ = patch_source(data, sel, 2)
         p, y = src(np.arange(len(sel)))  # the centre cell of a 2 x 2 patch is the pose's cell
@@ -724,7 +754,9 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> dict:
     perm = rng.permutation(data.select(train_rooms))  # drawn even when skipped: same later draws
     fig46 = None
     if "fig4_6" not in args.skip:
-        res["fig4_6"] = fig46 = _fig4_6(data, perm, val_rooms, cfg, quick, models, tag)
+        res["fig4_6"] = fig46 = _fig4_6(
+            data, perm, val_rooms, cfg, quick, models, tag, backend_from_args(_parser(), args)
+        )
     new_room = test_rooms[0]
     retrain = _retraining(data, index, dilated, cfg, (new_room, maps[new_room]), near_miss,
                           args, rng, models, tag, res)  # fmt: skip

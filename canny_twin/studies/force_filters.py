@@ -27,10 +27,12 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
 from canny_twin.atomic import write_json
+from canny_twin.backends import Backend, run_shards
 from canny_twin.data import force_data
 from canny_twin.learners.force_filters import (
     FORCE_SETS,
@@ -91,7 +93,11 @@ class Args:
     results_dir: Path = Path("results")
     """Where the JSON, the plots and the checkpoint go."""
     workers: int = 2
-    """Processes for dataset generation."""
+    """Processes for dataset generation and the Fig. 3.8 sweep (CPUs of a local Ray instance)."""
+    backend: Literal["local", "ray"] = "local"
+    """Where the generation's and the sweep's shards run: ``local`` or ``ray``."""
+    address: str | None = None
+    """A running Ray cluster (``auto`` or host:port) for ``--backend ray``."""
     epochs: int | None = None
     """TDNN epochs over the mirror-augmented training set (default 15, quick 10)."""
     sweep_epochs: int | None = None
@@ -109,6 +115,10 @@ class Args:
     ship: bool = False
     """Publish the trained TDNN, Kalman and lowpass to ``models/`` (with manifests)."""
 
+    def backend_spec(self) -> Backend:
+        """The :class:`~canny_twin.backends.Backend` of ``backend``, ``workers``, ``address``."""
+        return Backend(self.backend, self.workers, self.address)
+
     def resolved(self) -> Args:
         """Defaults that depend on ``quick`` filled in."""
         q = self.quick
@@ -119,6 +129,8 @@ class Args:
             data_dir=self.data_dir,
             results_dir=self.results_dir,
             workers=self.workers,
+            backend=self.backend,
+            address=self.address,
             epochs=self.epochs if self.epochs is not None else (10 if q else 15),
             sweep_epochs=self.sweep_epochs if self.sweep_epochs is not None else (6 if q else 10),
             memories=self.memories
@@ -139,7 +151,9 @@ def generate(args: Args) -> tuple[Path, float, str]:
     """The suite in ``args.data_dir`` (generated unless complete); seconds and generator name."""
     out = Path(args.data_dir) / f"seed{args.seed}_scale{args.scale:g}"
     t0 = time.perf_counter()
-    force_data.generate_suite(out, seed=args.seed, scale=args.scale, workers=args.workers)
+    force_data.generate_suite(
+        out, seed=args.seed, scale=args.scale, workers=args.workers, backend=args.backend_spec()
+    )
     source = "canny_twin.data.force_data"
     return out, time.perf_counter() - t0, source
 
@@ -262,17 +276,41 @@ def _evaluate_floors(filters: dict, kalman_noimu, sets: dict, res: dict) -> dict
     return preds_by_floor
 
 
-def _memory_sweep(args: Args, train: ForceSet, val: ForceSet, test: ForceSet) -> dict:
-    """Fig. 3.8: the TDNN's e_F on the vinyl test set against its memory, with and without IMU."""
-    sweep = {"memory": list(args.memories), "imu": [], "no_imu": []}
-    for n in args.memories:
-        for use_imu, key in ((True, "imu"), (False, "no_imu")):
-            cfg = TDNNConfig(memory=n, use_imu=use_imu, epochs=args.sweep_epochs, seed=args.seed)
-            f, _ = train_tdnn(train, val, cfg)
-            w, _ = f.filter_sequence(test.ft, test.imu, test.episode)
-            sweep[key].append(e_force(w, test.wrench))
-        print(f"fig 3.8: n={n}: e_F {sweep['imu'][-1]:.2f} (IMU) {sweep['no_imu'][-1]:.2f} N")
-    return sweep
+def sweep_network(job: tuple[str, int, bool, int, int, int]) -> float:
+    """One network of Fig. 3.8 (a shard of the sweep): the TDNN of memory ``n`` with or without
+    the IMU trained on the suite in ``data_dir`` and its e_F on the vinyl test set."""
+    data_dir, n, use_imu, epochs, seed, threads = job
+    sets = {name: read_force_set(Path(data_dir) / f"{name}.h5") for name in SWEEP_SETS}
+    cfg = TDNNConfig(memory=n, use_imu=use_imu, epochs=epochs, seed=seed, threads=threads)
+    f, _ = train_tdnn(sets["vinyl_motion_train"], sets["vinyl_motion_val"], cfg)
+    test = sets["vinyl_motion_test"]
+    w, _ = f.filter_sequence(test.ft, test.imu, test.episode)
+    return e_force(w, test.wrench)
+
+
+SWEEP_SETS = ("vinyl_motion_train", "vinyl_motion_val", "vinyl_motion_test")
+
+
+def _memory_sweep(args: Args, data_dir: Path) -> dict:
+    """Fig. 3.8: the TDNN's e_F on the vinyl test set against its memory, with and without IMU;
+    each network a shard on ``args.backend``, trained on one thread wherever it runs, so every
+    backend and worker count gives the same figures."""
+    backend = args.backend_spec()
+    jobs = [
+        (str(data_dir), n, use_imu, args.sweep_epochs, args.seed, 1)
+        for n in args.memories
+        for use_imu in (True, False)
+    ]
+    e_f = {}
+    for i, value in run_shards(sweep_network, jobs, backend, fresh=True):
+        e_f[i] = value
+        _, n, use_imu, *_ = jobs[i]
+        print(f"fig 3.8: n={n} {'with' if use_imu else 'without'} IMU: e_F {value:.2f} N")
+    return {
+        "memory": list(args.memories),
+        "imu": [e_f[i] for i, job in enumerate(jobs) if job[2]],
+        "no_imu": [e_f[i] for i, job in enumerate(jobs) if not job[2]],
+    }
 
 
 def run(args: Args, write_replay=None) -> dict:
@@ -294,7 +332,7 @@ def run(args: Args, write_replay=None) -> dict:
     filters = {"unfiltered": Unfiltered(), "lowpass": lowpass, "kalman": kalman, "nn": nn_filter}
     res["kalman_update_us"] = _time_update(kalman, train)
     preds_by_floor = _evaluate_floors(filters, kalman_noimu, sets, res)
-    res["fig3_8"] = _memory_sweep(args, train, val, sets["vinyl_motion_test"])
+    res["fig3_8"] = _memory_sweep(args, data_dir)
     res["targets"] = targets(res)
     if args.replay is not None and write_replay is not None:
         # a fresh episode (seed not in the suite); resets the filters
