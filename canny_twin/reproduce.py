@@ -277,7 +277,9 @@ def stage_force(args: argparse.Namespace, log: Progress) -> StageResult:
     if not args.full:
         log("force: the shipped TDNN, Kalman and lowpass on a fresh full-size Table 3.1 suite")
         res = force_filters.evaluate_shipped(
-            force_filters.Args(data_dir=data_dir, results_dir=_results(args), replay=None),
+            force_filters.Args(
+                data_dir=data_dir, results_dir=_results(args), replay=None, **_backend(args)
+            ),  # fmt: skip
             log=lambda s: log(f"force: {s}"),
         )
         findings = _force_findings(res, SHIPPED, "force")
@@ -291,6 +293,7 @@ def stage_force(args: argparse.Namespace, log: Progress) -> StageResult:
         data_dir=data_dir,
         results_dir=_results(args),
         replay=args.out / "force_episode.rrd",
+        **_backend(args),
     )
     res = force_filters.run(options, write_replay=write_force_replay)
     trained = _force_findings(res, QUICK if not args.full else "full run", "force")
@@ -305,6 +308,15 @@ def stage_force(args: argparse.Namespace, log: Progress) -> StageResult:
     ]
     out.files = sorted(_results(args).glob("force_filters_*.png")) + [options.replay]
     return out
+
+
+def _backend(args: argparse.Namespace) -> dict:
+    """The backend options (``--workers``, ``--backend``, ``--address``) as keyword arguments."""
+    return {
+        "workers": getattr(args, "workers", 2),
+        "backend": getattr(args, "backend", "local"),
+        "address": getattr(args, "address", None),
+    }
 
 
 def stage_collision(args: argparse.Namespace, log: Progress) -> StageResult:
@@ -340,6 +352,11 @@ def stage_collision(args: argparse.Namespace, log: Progress) -> StageResult:
         str(_results(args)),
         "--replay",
         str(args.out / "collision_room.rrd"),
+        "--workers",
+        str(args.workers),
+        "--backend",
+        args.backend,
+        *(["--address", args.address] if args.address else []),
     ]
     res = collision_maps.main(argv, write_replay=write_collision_replay)
     basis = "full run" if args.full else f"{QUICK}, without {' and '.join(res['skipped'])}"
@@ -690,7 +707,7 @@ def summarize(args, results: dict[str, StageResult], wall: dict, load0, wall_s: 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``canny-twin reproduce``."""
-    from canny_twin.cli_args import output_folder
+    from canny_twin.cli_args import add_backend_arguments, output_folder
 
     parser.add_argument(
         "--full", action="store_true", help="retrain every model at the thesis' sizes (hours)"
@@ -702,6 +719,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="folder for the report, replays and results (created if missing)",
     )
     parser.add_argument("--stages", nargs="+", choices=list(STAGES), default=list(STAGES))
+    add_backend_arguments(parser)  # the generators' and sweeps' shards (local pool or Ray)
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:

@@ -223,7 +223,7 @@ def test_generate_collision_passes_options_and_creates_its_folder(tmp_path, monk
 
     calls = {}
 
-    def fake(out_dir, config, *, seed, log, backend):
+    def fake(out_dir, config, *, seed, log, backend, progress):
         calls.update(out=Path(out_dir), config=config, seed=seed, workers=backend.workers)
         assert backend.kind == "local" and backend.address is None
         assert Path(out_dir).is_dir()

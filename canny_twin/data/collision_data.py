@@ -482,13 +482,15 @@ def generate_dataset(
     workers: int = 2,
     log=print,
     backend: Backend | None = None,
+    progress: bool = False,
 ) -> Path:
     """Generate (or finish) the dataset in ``out_dir``: ``collisions.h5`` and ``manifest.json``.
 
     Rooms are the shards: they run in ``workers`` local processes, or on ``backend`` (a
     :class:`~canny_twin.backends.Backend`, e.g. Ray; the bytes are the same); finished rooms
     (valid shards of the same configuration and seed) are reused, so an interrupted run
-    continues. Returns the dataset path.
+    continues. Returns the dataset path. ``progress``: one tqdm bar over the examples to
+    drive, the finished rooms' lines written above it.
     """
     backend = Backend(workers=workers) if backend is None else backend
     config = CollisionConfig() if config is None else config
@@ -499,10 +501,12 @@ def generate_dataset(
         shards = out / "shards"
         shards.mkdir(parents=True, exist_ok=True)
         remove_temporaries(shards)
-        return _generate_locked(out, config, seed, backend, log)
+        return _generate_locked(out, config, seed, backend, log, progress)
 
 
-def _generate_locked(out: Path, config: CollisionConfig, seed: int, backend: Backend, log) -> Path:
+def _generate_locked(
+    out: Path, config: CollisionConfig, seed: int, backend: Backend, log, progress: bool
+) -> Path:
     shards = out / "shards"
     seeds = config.room_seeds()
     if not seeds:
@@ -517,8 +521,21 @@ def _generate_locked(out: Path, config: CollisionConfig, seed: int, backend: Bac
     t0 = time.perf_counter()
     if jobs:
         log(f"{len(jobs)} rooms to drive on {backend.describe()}")
-        for _, line in run_shards(_room_shard, jobs, backend):
-            log(line)
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=sum(job[1] for job in jobs), desc="collision data", unit="example")
+        try:
+            for i, line in run_shards(_room_shard, jobs, backend):
+                if bar is None:
+                    log(line)
+                else:  # the lines above the one bar of the run, wherever the rooms ran
+                    bar.write(line)
+                    bar.update(jobs[i][1])
+        finally:
+            if bar is not None:
+                bar.close()
     generation_s = time.perf_counter() - t0
     path = out / "collisions.h5"
     counts = {"examples": 0, "positives": 0}
@@ -687,6 +704,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             seed=args.seed,
             log=(lambda line: None) if args.quiet else print,
             backend=backend,
+            progress=not args.quiet,
         )
     except FolderLocked as err:
         print(f"canny-twin generate collision: {err}", file=sys.stderr)

@@ -350,6 +350,7 @@ def dataset(
     seed: int,
     log=lambda s: None,
     near_miss: tuple[float, float] | None = None,
+    backend: Backend | None = None,
 ) -> tuple[Path, dict, float, bool]:
     """Generate (or reuse) the collision dataset in ``data_dir``: (path, manifest, generation
     seconds, fresh). The generation time of the run that made it is kept beside it in
@@ -357,7 +358,7 @@ def dataset(
     :attr:`CollisionConfig.near_miss` (off: the thesis' examples)."""
     t0 = time.perf_counter()
     config = CollisionConfig(examples=examples, near_miss=near_miss)
-    path = generate_dataset(data_dir, config, seed=seed, log=log)
+    path = generate_dataset(data_dir, config, seed=seed, log=log, backend=backend)
     elapsed = time.perf_counter() - t0
     manifest = json.loads((data_dir / "manifest.json").read_text())
     timing = data_dir / "generation_time.json"
@@ -508,8 +509,9 @@ def _parser() -> argparse.ArgumentParser:
         help="torch threads for training (1: small convolutions only contend on 2 shared cores)",
     )
     parser.add_argument(
-        "--workers", type=int, default=1,
-        help="processes (or Ray CPUs) for the Fig. 4.6 sweep's networks, one thread each",
+        "--workers", type=int, default=2,
+        help="processes (or Ray CPUs) for the dataset's rooms and the Fig. 4.6 sweep's networks "
+        "(one thread each)",
     )  # fmt: skip
     parser.add_argument("--backend", choices=BACKENDS, default="local",
                         help="where the sweep's networks train: local or ray")  # fmt: skip
@@ -533,8 +535,9 @@ def _dataset_stage(
 ) -> tuple[CollisionDataset, dict]:
     """1. The dataset, generated once and reused (the per-room shards make it resumable)."""
     path, manifest, res["generation_s"], fresh = dataset(
-        data_dir, examples, args.seed, near_miss=near_miss
-    )
+        data_dir, examples, args.seed, near_miss=near_miss,
+        backend=Backend(args.backend, args.workers, args.address),
+    )  # fmt: skip
     res["generation_cached"] = not fresh
     res["generation_s_per_1000"] = 1000.0 * res["generation_s"] / examples
     res["generation_s_default_estimate"] = res["generation_s_per_1000"] * 200.0
