@@ -310,11 +310,11 @@ def stage_force(args: argparse.Namespace, log: Progress) -> StageResult:
     return out
 
 
-def _backend(args: argparse.Namespace) -> dict:
+def _backend(args: argparse.Namespace, *, as_backend: bool = False) -> dict:
     """The backend options (``--workers``, ``--backend``, ``--address``) as keyword arguments."""
     return {
+        "kind" if as_backend else "backend": getattr(args, "backend", "local"),
         "workers": getattr(args, "workers", 2),
-        "backend": getattr(args, "backend", "local"),
         "address": getattr(args, "address", None),
     }
 
@@ -537,12 +537,15 @@ def stage_irl_real(args: argparse.Namespace, log: Progress) -> StageResult:
 
 def stage_push(args: argparse.Namespace, log: Progress) -> StageResult:
     """Chapter 5 in the twin: simulated participants push, IRL learns their preference."""
+    from canny_twin.backends import Backend
     from canny_twin.replay.push import write_push_replay
     from canny_twin.studies import social_navigation
 
+    # the participants run in parallel as shards: the same results as one after another
     twin = social_navigation.run_twin(
-        data=None, quick=not args.full, seed=0, out=_results(args), write_replay=write_push_replay
-    )
+        data=None, quick=not args.full, seed=0, out=_results(args), write_replay=write_push_replay,
+        backend=Backend(**_backend(args, as_backend=True)),
+    )  # fmt: skip
     people = len(twin.get("per_participant", [])) or None
     basis = f"{'quick run' if not args.full else 'full run'}" + (
         f", {people} simulated participants" if people else ""

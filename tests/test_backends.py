@@ -132,3 +132,29 @@ def test_the_receptive_field_sweep_gives_the_same_figures_on_any_backend(tmp_pat
     serial = sweep(Backend("local", 1), "m1")
     parallel = sweep(Backend("local", 2), "m2")
     assert serial == parallel and len(serial["known"]) == len(cm.QUICK["fig4_6_sizes"])
+
+
+def test_twin_participants_as_shards_give_the_serial_results() -> None:
+    """The chapter 5 twin study's participants on two workers, each in a scene of its own,
+    learn what the serial run with one shared scene learns (push runs do not depend on order)."""
+    import numpy as np
+
+    from canny_twin.scenes import hallway, passing
+    from canny_twin.scenes import people as people_model
+    from canny_twin.studies import interaction as social
+    from canny_twin.studies import social_navigation as sn
+
+    population = people_model.study_population()[:2]
+    scene = passing.HallwayScene(hallway.layout(), [population[0]])
+    serial = [
+        social.run_participant(p, seed=k, scene=scene, n_learned=2, max_iterations=5)
+        for k, p in enumerate(population)
+    ]
+    jobs = [(p, population[0], k, 2, 5) for k, p in enumerate(population)]
+    sharded = dict(run_shards(sn.twin_participant, jobs, Backend("local", 2)))
+    for k, want in enumerate(serial):
+        got = sharded[k]
+        np.testing.assert_array_equal(got.theta1, want.theta1)
+        np.testing.assert_array_equal(got.theta2, want.theta2)
+        for a, b in zip(got.cycle2, want.cycle2, strict=True):
+            np.testing.assert_array_equal(a.xy, b.xy)

@@ -25,6 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from canny_twin.atomic import write_json
+from canny_twin.backends import Backend, run_shards
+from canny_twin.cli_args import add_backend_arguments, backend_from_args
 from canny_twin.data import passing_demos as pdm
 from canny_twin.learners import grid_mdp
 from canny_twin.learners import maxent_irl as mi
@@ -246,7 +248,23 @@ def _print_real(section: dict) -> None:
 TWIN_TARGET_MIN_DIST_ERROR_M = 0.1  # m, learned mean minimum passing distance error
 
 
-def run_twin(*, data: Path | None, quick: bool, seed: int, out: Path, write_replay=None) -> dict:
+def twin_participant(job: tuple) -> object:
+    """One simulated participant of the twin study (a shard): cycles 1 and 2 and their IRL in a
+    hallway scene of its own (push runs do not depend on their order, so this is the result the
+    shared scene of a serial run gives)."""
+    from canny_twin.scenes import hallway, passing
+    from canny_twin.studies import interaction as social
+
+    participant, first, seed, n_learned, max_iterations = job
+    scene = passing.HallwayScene(hallway.layout(), [first])
+    return social.run_participant(participant, seed=seed, scene=scene, n_learned=n_learned,
+                                  max_iterations=max_iterations)  # fmt: skip
+
+
+def run_twin(
+    *, data: Path | None, quick: bool, seed: int, out: Path, write_replay=None,
+    backend: Backend | None = None,
+) -> dict:  # fmt: skip
     """Cycles 1 and 2 with pushes and IRL per simulated participant; Fig. 5.11 properties of the
     cycle-2 pushed paths, learned-policy paths, preferred paths and obstacle avoidance; the error
     of the learned minimum passing distance against each person's true preference; a combined
@@ -254,7 +272,8 @@ def run_twin(*, data: Path | None, quick: bool, seed: int, out: Path, write_repl
 
     ``write_replay`` writes the rerun replay of the first participant (the caller passes
     :func:`canny_twin.replay.push.write_push_replay`: a study imports no replay); without it,
-    the section says the replay was skipped."""
+    the section says the replay was skipped. Each participant is a shard on ``backend``
+    (default: one after another in this process)."""
     from canny_twin.scenes import hallway, passing
     from canny_twin.scenes import people as people_model
     from canny_twin.studies import interaction as social
@@ -263,13 +282,12 @@ def run_twin(*, data: Path | None, quick: bool, seed: int, out: Path, write_repl
     population = people_model.study_population()[: 4 if quick else None]
     lay = hallway.layout()
     scene = passing.HallwayScene(lay, [population[0]])
-    results = [
-        social.run_participant(
-            p, seed=seed + k, scene=scene, n_learned=10 if quick else 30,
-            max_iterations=150 if quick else 500,
-        )
+    jobs = [
+        (p, population[0], seed + k, 10 if quick else 30, 150 if quick else 500)
         for k, p in enumerate(population)
-    ]  # fmt: skip
+    ]
+    done = dict(run_shards(twin_participant, jobs, backend or Backend(workers=1)))
+    results = [done[k] for k in range(len(jobs))]
     props = _twin_path_props(results, lay)
     # the combined model of Fig. 5.12: one IRL run on the cycle-2 demonstrations of everyone
     t_comb = time.perf_counter()
@@ -583,7 +601,9 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> int:
     parser.add_argument("--out", type=Path, default=REPO / "results", help="output folder")
     parser.add_argument("--seed", type=int, default=0, help="seed of the path sampling")
     parser.add_argument("--sections", nargs="+", choices=list(SECTIONS), default=list(SECTIONS))
+    add_backend_arguments(parser)  # the twin study's participants are its shards
     args = parser.parse_args(argv)
+    backend = backend_from_args(parser, args)
 
     args.out.mkdir(parents=True, exist_ok=True)
     payload: dict = {
@@ -605,7 +625,7 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> int:
         payload.update(kept)
         payload["meta"]["sections_kept_from_earlier_runs"] = sorted(kept)
     for name in args.sections:
-        extra = {"write_replay": write_replay} if name == "twin" else {}
+        extra = {"write_replay": write_replay, "backend": backend} if name == "twin" else {}
         payload[name] = SECTIONS[name](
             data=args.data, quick=args.quick, seed=args.seed, out=args.out, **extra
         )
