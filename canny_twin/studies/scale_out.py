@@ -5,7 +5,8 @@
 Writes ``results/scale_out.json``:
 
 - ``examples_per_s.<local|ray>.<workers>``: collision-data generation (``--examples`` examples in
-  the 52 rooms' train split, each room a shard) from scratch into a fresh folder;
+  the 52 rooms' train split, each room a shard) from scratch into a fresh folder, each run in
+  a fresh process (no backend starts with warm caches; a Ray instance is up before the clock);
   ``ray_over_local``: their ratio at the largest worker count (target >= 0.9: the engine's
   overhead stays small);
 - ``identical_bytes.<generator>``: the Ray run's dataset has the local run's sha256 (collision
@@ -64,22 +65,31 @@ def kill_first_task(name: str, killed: list[int], timeout_s: float = 120.0) -> t
     return thread
 
 
-def _restart_ray(workers: int):
-    from canny_twin.backends import ensure_ray, import_ray
-
-    ray = import_ray()
-    if ray.is_initialized():
-        ray.shutdown()
-    return ensure_ray(Backend("ray", workers))
-
-
-def _collision(out: Path, examples: int, backend: Backend) -> tuple[float, str]:
+def _collision_cold(job: tuple[str, int, str, int]) -> tuple[float, str, float]:
+    """In a fresh process (so neither backend starts with warm caches): generate the collision
+    data on ``kind`` x ``workers``; (wall s, sha256, summed seconds of the rooms themselves)."""
+    out, examples, kind, workers = job
+    from canny_twin.backends import ensure_ray
     from canny_twin.data import collision_data as cd
 
+    if kind == "ray":
+        ensure_ray(Backend("ray", workers))  # started before the clock, as a cluster would be
     config = cd.CollisionConfig(examples=examples, splits=("train",))
+    lines: list[str] = []
     start = time.perf_counter()
-    path = cd.generate_dataset(out, config, seed=0, backend=backend, log=lambda line: None)
-    return time.perf_counter() - start, sha256(path)
+    path = cd.generate_dataset(out, config, seed=0, backend=Backend(kind, workers),
+                               log=lines.append)  # fmt: skip
+    wall = time.perf_counter() - start
+    rooms = sum(float(line.rsplit(" in ", 1)[1].split()[0]) for line in lines if " in " in line)
+    return wall, sha256(path), rooms
+
+
+def _cold(job: tuple[str, int, str, int]) -> tuple[float, str, float]:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return pool.submit(_collision_cold, job).result()
 
 
 def measure(examples: int, workers: list[int], force_scale: float, log=print) -> dict:
@@ -89,26 +99,24 @@ def measure(examples: int, workers: list[int], force_scale: float, log=print) ->
     digests = {}
     scratch = Path(tempfile.mkdtemp(prefix="scale-out-"))
     try:
-        for kind in ("local", "ray"):
-            for w in workers:
-                if kind == "ray":
-                    _restart_ray(w)
-                wall, digests[(kind, w)] = _collision(
-                    scratch / f"{kind}{w}", examples, Backend(kind, w)
-                )
+        for w in workers:
+            for kind in ("local", "ray"):
+                wall, digests[(kind, w)], rooms = _cold((str(scratch / f"{kind}{w}"), examples,
+                                                          kind, w))  # fmt: skip
                 res[f"wall_s.{kind}.{w}"] = wall
+                res[f"rooms_s.{kind}.{w}"] = rooms
                 res[f"examples_per_s.{kind}.{w}"] = examples / wall
-                log(f"collision data, {kind} x{w}: {wall:.1f} s, {examples / wall:.0f} examples/s")
+                log(f"collision data, {kind} x{w}: {wall:.1f} s, {examples / wall:.0f} examples/s "
+                    f"(the rooms themselves {rooms:.1f} s)")  # fmt: skip
         top = max(workers)
         res["ray_over_local"] = (
             res[f"examples_per_s.ray.{top}"] / res[f"examples_per_s.local.{top}"]
         )
         res["identical_bytes.collision"] = len(set(digests.values())) == 1
 
-        _restart_ray(top)
         killed: list[int] = []
         hunter = kill_first_task("_room_shard", killed)
-        wall, digest = _collision(scratch / "killed", examples, Backend("ray", top))
+        wall, digest, _ = _cold((str(scratch / "killed"), examples, "ray", top))
         hunter.join(timeout=1)
         res["killed_worker.killed_pid"] = killed[0] if killed else None
         res["killed_worker.recovered"] = bool(killed) and digest == digests[("local", top)]
@@ -116,6 +124,9 @@ def measure(examples: int, workers: list[int], force_scale: float, log=print) ->
         log(f"killed worker {killed}: recovered {res['killed_worker.recovered']}, "
             f"{res['killed_worker.extra_s']:+.1f} s")  # fmt: skip
 
+        from canny_twin.backends import ensure_ray
+
+        ensure_ray(Backend("ray", top))
         force = {}
         for kind in ("local", "ray"):
             got = fd.generate_suite(
@@ -137,7 +148,7 @@ def projection(res: dict, workers: int, nodes=(1, 2, 4, 8, 16)) -> dict:
     """Thesis-sized generation (200,000 examples, 34 + 9 + 9 rooms as shards) on N nodes of
     ``workers`` cores each: rooms run in waves of N * workers, a room's time scales with its
     examples, plus the engine's fixed overhead (Ray's wall time beyond the local pool's)."""
-    per_room = res[f"wall_s.local.{workers}"] * workers / TRAIN_ROOMS  # s of one core per room
+    per_room = res[f"rooms_s.local.{workers}"] / TRAIN_ROOMS  # s of one core per room
     room_s = per_room * (THESIS_EXAMPLES / 52) / (res["examples"] / TRAIN_ROOMS)
     overhead = max(0.0, res[f"wall_s.ray.{workers}"] - res[f"wall_s.local.{workers}"])
     return {
