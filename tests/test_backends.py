@@ -158,3 +158,20 @@ def test_twin_participants_as_shards_give_the_serial_results() -> None:
         np.testing.assert_array_equal(got.theta2, want.theta2)
         for a, b in zip(got.cycle2, want.cycle2, strict=True):
             np.testing.assert_array_equal(a.xy, b.xy)
+
+
+def test_repeats_summarise_each_figure_over_the_seeds() -> None:
+    from canny_twin.studies.repeats import summary
+
+    got = summary([{"ap": 0.5, "e": 1.0}, {"ap": 0.7, "e": 1.0}, {"ap": 0.6, "e": 1.0}])
+    assert got["ap"]["values"] == [0.5, 0.7, 0.6]
+    assert abs(got["ap"]["mean"] - 0.6) < 1e-12 and abs(got["ap"]["std"] - 0.1) < 1e-12
+    assert got["e"]["std"] == 0.0
+
+
+def test_repeats_need_two_seeds(capsys) -> None:
+    from canny_twin.studies import repeats
+
+    with pytest.raises(SystemExit):
+        repeats.main(["--seeds", "1"])
+    assert "at least 2" in capsys.readouterr().err
