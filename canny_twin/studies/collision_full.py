@@ -31,6 +31,7 @@ import numpy as np
 import torch
 
 from canny_twin.atomic import write_json
+from canny_twin.cli_args import add_backend_arguments, backend_from_args
 from canny_twin.data.collision_data import load_dataset
 from canny_twin.learners import collision_fcn as fcn
 from canny_twin.provenance import REPO, provenance
@@ -46,6 +47,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", type=Path, default=collision_maps.RESULTS)
     parser.add_argument("--nav-pairs", type=int, default=30, help="path pairs per test room")
     parser.add_argument("--threads", type=int, default=2)
+    add_backend_arguments(parser)  # the dataset's rooms (the two networks train in this process)
     parser.add_argument(
         "--ship", action="store_true", help="publish the trained models to models/ (manifests)"
     )
@@ -91,7 +93,9 @@ def _segment_test_rooms(model, lenet) -> tuple[dict, list, list]:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    backend = backend_from_args(parser, args)
     torch.set_num_threads(args.threads)
     near_miss = None if args.near_miss is None else tuple(args.near_miss)
     # the default folder is the one collision_maps.py's default run shares
@@ -101,7 +105,7 @@ def main(argv: list[str] | None = None) -> dict:
         + (["random_heading"] if args.free_heading != "robot" else [])
     )
     path, manifest, generation_s, _ = collision_maps.dataset(
-        data_dir, EXAMPLES, 0, log=print, near_miss=near_miss
+        data_dir, EXAMPLES, 0, log=print, near_miss=near_miss, backend=backend
     )
     res: dict = {
         "examples": EXAMPLES,
