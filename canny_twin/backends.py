@@ -22,8 +22,10 @@ import os
 import platform
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
+from canny_twin.atomic import atomic_path
 from canny_twin.workers import die_with_parent
 
 BACKENDS = ("local", "ray")
@@ -42,6 +44,10 @@ class Backend:
     kind: str = "local"
     workers: int = 2
     address: str | None = None
+    gather: bool = False
+    """Ray only: a shard writes into a scratch folder on its worker and sends the files to the
+    driver, which writes them under the run's output (for clusters without a shared
+    filesystem). Outputs only: a sweep that reads a dataset needs it on every node."""
 
     def __post_init__(self) -> None:
         if self.kind not in BACKENDS:
@@ -50,6 +56,8 @@ class Backend:
             raise ValueError(f"workers must be an int >= 1, got {self.workers!r}")
         if self.address is not None and self.kind != "ray":
             raise ValueError("an address is a Ray cluster's: use it with backend 'ray'")
+        if self.gather and self.kind != "ray":
+            raise ValueError("gather sends Ray workers' files to the driver: use backend 'ray'")
 
     def describe(self) -> str:
         if self.kind == "local":
@@ -117,11 +125,12 @@ def ensure_ray(backend: Backend) -> Any:
 
 
 def _ray(
-    fn: Callable[[Any], Any], jobs: Sequence[Any], backend: Backend
+    fn: Callable[..., Any], jobs: Sequence[Any], backend: Backend, lead: tuple = ()
 ) -> Iterator[tuple[int, Any]]:
+    """``fn(*lead, job)`` as a Ray task per job (``lead``: arguments every task shares)."""
     ray = ensure_ray(backend)
     task = ray.remote(num_cpus=1, max_retries=RAY_RETRIES)(fn)
-    index = {task.remote(job): i for i, job in enumerate(jobs)}
+    index = {task.remote(*lead, job): i for i, job in enumerate(jobs)}
     pending = list(index)
     try:
         while pending:
@@ -133,6 +142,36 @@ def _ray(
             ray.cancel(ref, force=True)
 
 
+def in_scratch(fn: Callable[[Any], Any], output: tuple[int, bool], job: tuple) -> tuple:
+    """Run ``fn`` with its output (``job[output[0]]``, a folder if ``output[1]``, else a file)
+    moved into a scratch folder of this worker; return ``(result, {relative path: bytes})`` of
+    everything it wrote there, the paths relative to the real output's parent."""
+    import tempfile
+
+    index, is_dir = output
+    real = Path(job[index])
+    with tempfile.TemporaryDirectory(prefix="canny-shard-") as tmp:
+        scratch = Path(tmp) / real.name
+        if is_dir:
+            scratch.mkdir()
+        result = fn((*job[:index], str(scratch), *job[index + 1 :]))
+        files = {
+            str(p.relative_to(tmp)): p.read_bytes() for p in sorted(Path(tmp).rglob("*"))
+            if p.is_file()
+        }  # fmt: skip
+    return result, files
+
+
+def _write_gathered(files: dict[str, bytes], parent: Path) -> None:
+    """The shard's files under ``parent``, each atomically, manifests (JSON) last: a manifest
+    never names a file that is not complete."""
+    for rel in sorted(files, key=lambda name: (name.endswith(".json"), name)):
+        dest = parent / rel
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(dest) as tmp:
+            Path(tmp).write_bytes(files[rel])
+
+
 def run_shards(
     fn: Callable[[Any], Any],
     jobs: Sequence[Any],
@@ -141,6 +180,7 @@ def run_shards(
     initializer: Callable[..., None] | None = None,
     initargs: tuple = (),
     fresh: bool = False,
+    output: tuple[int, bool] | None = None,
 ) -> Iterator[tuple[int, Any]]:
     """``(index, fn(jobs[index]))`` for every job, in the order they finish.
 
@@ -148,8 +188,19 @@ def run_shards(
     atomically (a rerun of a shard is then harmless). ``initializer(*initargs)`` runs once in
     every local worker process (not on Ray, where per-worker state is not shared). ``fresh``:
     local workers are spawned, not forked (for shards that train with torch: a fork of a
-    process whose OpenMP threads ran may hang in the child)."""
+    process whose OpenMP threads ran may hang in the child). ``output``: where a job names its
+    output (index, is a folder), for ``backend.gather``."""
     backend = backend or Backend()
+    if backend.kind == "ray" and backend.gather and output is not None:
+        return _gathered(fn, jobs, backend, output)
     if backend.kind == "ray":
         return _ray(fn, jobs, backend)
     return _local(fn, jobs, backend.workers, initializer, initargs, fresh)
+
+
+def _gathered(
+    fn: Callable[[Any], Any], jobs: Sequence[Any], backend: Backend, output: tuple[int, bool]
+) -> Iterator[tuple[int, Any]]:
+    for index, (result, files) in _ray(in_scratch, jobs, backend, lead=(fn, output)):
+        _write_gathered(files, Path(jobs[index][output[0]]).parent)
+        yield index, result

@@ -179,6 +179,11 @@ def add_backend_arguments(parser: argparse.ArgumentParser) -> None:
         help="a running Ray cluster ('auto' or host:port; with --backend ray); without it "
         "--backend ray starts a local instance of --workers CPUs",
     )  # fmt: skip
+    parser.add_argument(
+        "--gather", action="store_true",
+        help="with --backend ray: workers send their shards' files to the driver, which writes "
+        "them (for clusters without a shared filesystem)",
+    )  # fmt: skip
 
 
 def backend_from_args(parser: argparse.ArgumentParser, args: argparse.Namespace):
@@ -188,9 +193,12 @@ def backend_from_args(parser: argparse.ArgumentParser, args: argparse.Namespace)
 
     if args.address is not None and args.backend != "ray":
         parser.error("argument --address: needs --backend ray")
+    gather = bool(getattr(args, "gather", False))
+    if gather and args.backend != "ray":
+        parser.error("argument --gather: needs --backend ray")
     if args.backend == "ray":
         try:
             import_ray()
         except RuntimeError as err:
             parser.error(f"argument --backend: {err}")
-    return Backend(args.backend, args.workers, args.address)
+    return Backend(args.backend, args.workers, args.address, gather)

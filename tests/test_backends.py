@@ -175,3 +175,24 @@ def test_repeats_need_two_seeds(capsys) -> None:
     with pytest.raises(SystemExit):
         repeats.main(["--seeds", "1"])
     assert "at least 2" in capsys.readouterr().err
+
+
+def test_gathered_shards_reach_the_driver_with_the_same_bytes(ray, tmp_path) -> None:
+    """--gather: the workers write in scratch folders of their own and send the files; the
+    driver writes them (here the same machine, but no worker touches the output folder)."""
+    gather = Backend("ray", 2, gather=True)
+    local = cd.generate_dataset(tmp_path / "local", SMALL, seed=5, backend=Backend("local", 2))
+    sent = cd.generate_dataset(tmp_path / "sent", SMALL, seed=5, backend=gather)
+    assert fd.sha256(sent) == fd.sha256(local)
+    got = fd.generate_suite(tmp_path / "fs", scale=0.01, sets=FORCE_SETS, progress=False,
+                            backend=gather)  # fmt: skip
+    want = fd.generate_suite(tmp_path / "fl", scale=0.01, sets=FORCE_SETS, progress=False,
+                             backend=Backend("local", 1))  # fmt: skip
+    assert {k: m["sha256"] for k, m in got.items()} == {k: m["sha256"] for k, m in want.items()}
+    assert not list((tmp_path / "fs").glob("*.tmp*"))
+    fd.load(tmp_path / "fs" / "vinyl_rest_test.h5")  # its manifest verifies
+
+
+def test_gather_needs_ray() -> None:
+    with pytest.raises(ValueError, match="gather sends Ray workers' files"):
+        Backend("local", 2, gather=True)

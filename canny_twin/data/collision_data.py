@@ -527,7 +527,7 @@ def _generate_locked(
 
             bar = tqdm(total=sum(job[1] for job in jobs), desc="collision data", unit="example")
         try:
-            for i, line in run_shards(_room_shard, jobs, backend):
+            for i, line in run_shards(_room_shard, jobs, backend, output=(4, False)):
                 if bar is None:
                     log(line)
                 else:  # the lines above the one bar of the run, wherever the rooms ran

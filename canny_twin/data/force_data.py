@@ -476,8 +476,9 @@ def _run_jobs(jobs: list, backend: Backend, bar: Any) -> Iterator[tuple[str, dic
     pool = backend.kind == "local" and backend.workers > 1 and len(jobs) > 1
     if not pool:
         for _, (name, manifest) in run_shards(
-            _worker, jobs, backend, initializer=_init_worker, initargs=(_BarQueue(bar),)
-        ):
+            _worker, jobs, backend, initializer=_init_worker, initargs=(_BarQueue(bar),),
+            output=(3, True),
+        ):  # fmt: skip
             if backend.kind == "ray" and bar is not None:
                 bar.update(frames[name])
             yield name, manifest
