@@ -196,3 +196,20 @@ def test_gathered_shards_reach_the_driver_with_the_same_bytes(ray, tmp_path) -> 
 def test_gather_needs_ray() -> None:
     with pytest.raises(ValueError, match="gather sends Ray workers' files"):
         Backend("local", 2, gather=True)
+
+
+def test_the_local_backend_never_imports_ray() -> None:
+    """Ray is optional: the generators, studies and the main job's modules run without it."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, json\n"
+        "import canny_twin.reproduce, canny_twin.data.collision_data, canny_twin.data.force_data\n"
+        "import canny_twin.studies.social_navigation, canny_twin.studies.collision_maps\n"
+        "from canny_twin.backends import Backend, run_shards\n"
+        "assert dict(run_shards(json.dumps, [1, 2], Backend('local', 2))) == {0: '1', 1: '2'}\n"
+        "print('ray' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False", out.stderr
