@@ -213,3 +213,25 @@ def test_the_local_backend_never_imports_ray() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False", out.stderr
+
+
+def test_table_4_1_networks_as_shards_train_what_one_process_trains(tmp_path) -> None:
+    """collision_full's dilated FCN and LeNet as two spawned shards on one thread each give the
+    weights one process gives on one thread."""
+    import torch
+
+    from canny_twin.learners import collision_fcn as fcn
+    from canny_twin.studies import collision_maps as cm
+
+    config = cd.CollisionConfig(examples=40, n_rooms=6, map_poses=5, splits=("train",))
+    data = cd.load_dataset(cd.generate_dataset(tmp_path / "d", config, seed=2, workers=1,
+                                               log=lambda line: None))  # fmt: skip
+    index = data.select(sorted(set(data.examples["room"].tolist())))
+    cfg = fcn.TrainConfig(epochs=1, batch=16)
+    jobs = [(arch, data, index, cfg, None, 1) for arch in ("dilated_fcn", "lenet")]
+    serial = dict(run_shards(cm.train_network, jobs, Backend("local", 1)))
+    parallel = dict(run_shards(cm.train_network, jobs, Backend("local", 2), fresh=True))
+    for i in (0, 1):
+        for (k, a), b in zip(serial[i][0].state_dict().items(),
+                             parallel[i][0].state_dict().values(), strict=True):  # fmt: skip
+            assert torch.equal(a, b), k

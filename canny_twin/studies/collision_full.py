@@ -31,6 +31,7 @@ import numpy as np
 import torch
 
 from canny_twin.atomic import write_json
+from canny_twin.backends import run_shards
 from canny_twin.cli_args import add_backend_arguments, backend_from_args
 from canny_twin.data.collision_data import load_dataset
 from canny_twin.learners import collision_fcn as fcn
@@ -47,7 +48,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", type=Path, default=collision_maps.RESULTS)
     parser.add_argument("--nav-pairs", type=int, default=30, help="path pairs per test room")
     parser.add_argument("--threads", type=int, default=2)
-    add_backend_arguments(parser)  # the dataset's rooms (the two networks train in this process)
+    add_backend_arguments(parser)  # the dataset's rooms, then the two networks as shards
     parser.add_argument(
         "--ship", action="store_true", help="publish the trained models to models/ (manifests)"
     )
@@ -119,17 +120,23 @@ def main(argv: list[str] | None = None) -> dict:
     index = data.select(split_seeds("train") + split_seeds("val"))
     cfg = fcn.TrainConfig(epochs=fcn.EPOCHS, seed=0, free_heading=args.free_heading)
     tag += collision_maps.model_suffix(cfg)
-    model, info = collision_maps.train_model(
-        "dilated_fcn", data, index, cfg, cache=data_dir / "models" / f"dilated_fcn_e10_{tag}.pt"
-    )
+    # the dilated FCN and the LeNet are two shards: in parallel on one thread each, or one
+    # after the other on --threads threads with a single worker
+    archs = ["dilated_fcn"] + ([] if args.no_baselines else ["lenet"])
+    parallel = backend.kind == "ray" or (backend.workers > 1 and len(archs) > 1)
+    jobs = [
+        (arch, data, index, cfg, data_dir / "models" / f"{arch}_e10_{tag}.pt",
+         1 if parallel else args.threads)
+        for arch in archs
+    ]  # fmt: skip
+    trained = dict(run_shards(collision_maps.train_network, jobs, backend, fresh=True))
+    model, info = trained[0]
     res["train_s"] = info["wall_s"]
     res["train_examples_per_s"] = info["examples_per_s"]
     res["epochs"] = cfg.epochs
     lenet = None
     if not args.no_baselines:
-        lenet, info = collision_maps.train_model(
-            "lenet", data, index, cfg, cache=data_dir / "models" / f"lenet_e10_{tag}.pt"
-        )
+        lenet, info = trained[1]
         res["train_s.lenet"] = info["wall_s"]
 
     preds, gts, maps = _segment_test_rooms(model, lenet)

@@ -199,6 +199,18 @@ def train_model(
     return model, {**info, "cached": False}
 
 
+def train_network(job: tuple) -> tuple[torch.nn.Module, dict]:
+    """:func:`train_model` as a shard: ``(arch, data, index, cfg, cache, threads)``, trained on
+    ``threads`` torch threads (restored afterwards)."""
+    arch, data, index, cfg, cache, threads = job
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        return train_model(arch, data, index, cfg, cache=cache)
+    finally:
+        torch.set_num_threads(before)
+
+
 # --- navigation (Fig. 4.1) ---------------------------------------------------------------------
 
 
