@@ -49,6 +49,8 @@ import torch
 from scipy import ndimage
 
 from canny_twin.atomic import write_json
+from canny_twin.backends import Backend, run_shards
+from canny_twin.cli_args import add_backend_arguments, backend_from_args
 from canny_twin.data.collision_data import (
     NEAR_MISS,
     CollisionConfig,
@@ -230,42 +232,63 @@ PROXIES = {  # mode: (dataset folder, CollisionConfig options, TrainConfig.free_
 }
 
 
-def proxies(modes: tuple[str, ...], examples: int, data_root: Path) -> dict:
-    """Test-room AP of the dilated FCN trained with the thesis recipe (10 epochs) on proxy
-    datasets of ``examples`` examples from the same rooms and seed, one per mode of
-    :data:`PROXIES`."""
+def proxy_network(job: tuple) -> dict:
+    """One proxy of :func:`proxies` as a shard: the dilated FCN trained (or loaded from its
+    cache) on the proxy dataset at ``data_path`` on ``threads`` torch threads, and its test-room
+    scores."""
     from canny_twin.learners.collision_fcn import EPOCHS, TrainConfig
 
+    data_path, free_heading, tests, threads = job
+    torch.set_num_threads(threads)
+    data = load_dataset(data_path)
+    index = data.select(split_seeds("train") + split_seeds("val"))
+    cfg = TrainConfig(epochs=EPOCHS, seed=0, free_heading=free_heading)
+    cache = (
+        Path(data_path).parent
+        / "models"
+        / (f"dilated_fcn_e{EPOCHS}{collision_maps.model_suffix(cfg)}.pt")
+    )
+    model, info = collision_maps.train_model("dilated_fcn", data, index, cfg, cache=cache)
+    fused = [fcn.segment_fusions(model, occ) for occ, _ in tests]
+    scores = collision_maps.scores_pr([f["max"] for f in fused], [g for _, g in tests])
+    return {
+        **scores,
+        "ap_mean_fusion": collision_maps.scores_pr(
+            [f["mean"] for f in fused], [g for _, g in tests]
+        )["ap"],
+        "positives": positive_cells(data),
+        "train_s": info["wall_s"],
+    }
+
+
+def proxies(
+    modes: tuple[str, ...], examples: int, data_root: Path, backend: Backend | None = None
+) -> dict:
+    """Test-room AP of the dilated FCN trained with the thesis recipe (10 epochs) on proxy
+    datasets of ``examples`` examples from the same rooms and seed, one per mode of
+    :data:`PROXIES`. The datasets are generated first (modes share them), then each network
+    is a shard on ``backend`` (in parallel on one thread each; default: here, on two)."""
+    from canny_twin.learners.collision_fcn import EPOCHS
+
+    backend = backend or Backend(workers=1)
     tests = [(occ, gt) for occ, gt, _ in collision_maps.split_maps("test").values()]
     out: dict = {"examples": examples, "epochs": EPOCHS}
+    paths: dict[str, Path] = {}
     for mode in modes:
-        data_name, options, free_heading = PROXIES[mode]
-        folder = data_root / f"oracle_{data_name}_{examples}"
-        config = CollisionConfig(examples=examples, **options)
-        data = load_dataset(generate_dataset(folder, config, seed=0))
-        index = data.select(split_seeds("train") + split_seeds("val"))
-        cfg = TrainConfig(epochs=EPOCHS, seed=0, free_heading=free_heading)
-        model, info = collision_maps.train_model(
-            "dilated_fcn",
-            data,
-            index,
-            cfg,
-            cache=folder / "models" / f"dilated_fcn_e{EPOCHS}{collision_maps.model_suffix(cfg)}.pt",
-        )
-        fused = [fcn.segment_fusions(model, occ) for occ, _ in tests]
-        scores = collision_maps.scores_pr([f["max"] for f in fused], [g for _, g in tests])
-        out[mode] = {
-            **scores,
-            "ap_mean_fusion": collision_maps.scores_pr(
-                [f["mean"] for f in fused], [g for _, g in tests]
-            )["ap"],
-            "positives": positive_cells(data),
-            "train_s": info["wall_s"],
-        }
+        data_name, options, _ = PROXIES[mode]
+        if data_name not in paths:
+            config = CollisionConfig(examples=examples, **options)
+            folder = data_root / f"oracle_{data_name}_{examples}"
+            paths[data_name] = generate_dataset(folder, config, seed=0, backend=backend)
+    threads = 1 if backend.kind == "ray" or backend.workers > 1 else 2
+    jobs = [(str(paths[PROXIES[m][0]]), PROXIES[m][2], tests, threads) for m in modes]
+    done = dict(run_shards(proxy_network, jobs, backend, fresh=True))
+    for i, mode in enumerate(modes):
+        out[mode] = done[i]
         print(
-            f"{mode}: AP {scores['ap']:.3f} (mean fusion {out[mode]['ap_mean_fusion']:.3f}), "
-            f"precision {scores['precision']:.3f}, recall {scores['recall']:.3f}; positives "
-            f"{out[mode]['positives']}",
+            f"{mode}: AP {done[i]['ap']:.3f} (mean fusion {done[i]['ap_mean_fusion']:.3f}), "
+            f"precision {done[i]['precision']:.3f}, recall {done[i]['recall']:.3f}; positives "
+            f"{done[i]['positives']}",
             flush=True,
         )
     occ_scores = collision_maps.scores_pr([occ for occ, _ in tests], [g for _, g in tests])
@@ -280,16 +303,18 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--nav-pairs", type=int, default=30)
     parser.add_argument("--oracle-examples", type=int, default=40_000)
     parser.add_argument("--out", type=Path, default=collision_maps.RESULTS)
+    add_backend_arguments(parser)  # the proxies' datasets and networks (oracle, near_miss)
     args = parser.parse_args(argv)
+    backend = backend_from_args(parser, args)
     torch.set_num_threads(2)
     out = args.out / "collision_diagnostics.json"
     res: dict = json.loads(out.read_text()) if out.is_file() else {}
     root = REPO / "runs" / "collision_data"
     if "oracle" in args.sections:
-        res["oracle"] = proxies(("hexagon", "contact"), args.oracle_examples, root)
+        res["oracle"] = proxies(("hexagon", "contact"), args.oracle_examples, root, backend)
     if "near_miss" in args.sections:
         modes = ("hexagon", "near_miss", "random_heading", "near_miss_random_heading")
-        res["near_miss"] = proxies(modes, args.oracle_examples, root)
+        res["near_miss"] = proxies(modes, args.oracle_examples, root, backend)
     if "heading" in args.sections:
         res["heading"] = {str(mu): heading_errors(mu) for mu in (0.4, 1.0)}
         for mu, h in res["heading"].items():
