@@ -1,6 +1,6 @@
 """Scale-out on Ray against the local pool: speed, the same bytes, a killed worker survived.
 
-    python benchmarks/scale_out.py [--examples 4000] [--workers 1 2]
+    python benchmarks/scale_out.py [--examples 16000] [--workers 1 2]
 
 Writes ``results/scale_out.json``:
 
@@ -169,7 +169,7 @@ def targets(res: dict) -> dict:
 
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--examples", type=int, default=4000)
+    parser.add_argument("--examples", type=int, default=16_000)
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--force-scale", type=float, default=0.02)
     parser.add_argument("--out", type=Path, default=RESULTS)
