@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from canny_twin.atomic import atomic_path
+from canny_twin.checks import require_int
 from canny_twin.workers import die_with_parent
 
 BACKENDS = ("local", "ray")
@@ -52,8 +53,7 @@ class Backend:
     def __post_init__(self) -> None:
         if self.kind not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {self.kind!r}")
-        if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
-            raise ValueError(f"workers must be an int >= 1, got {self.workers!r}")
+        require_int("Backend", "workers", self.workers, low=1)
         if self.address is not None and self.kind != "ray":
             raise ValueError("an address is a Ray cluster's: use it with backend 'ray'")
         if self.gather and self.kind != "ray":

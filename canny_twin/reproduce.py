@@ -310,10 +310,11 @@ def stage_force(args: argparse.Namespace, log: Progress) -> StageResult:
     return out
 
 
-def _backend(args: argparse.Namespace, *, as_backend: bool = False) -> dict:
-    """The backend options (``--workers``, ``--backend``, ``--address``) as keyword arguments."""
+def _backend(args: argparse.Namespace) -> dict:
+    """The backend options (``--workers``, ``--backend``, ``--address``) as keyword arguments
+    of a study's arguments (``force_filters.Args``)."""
     return {
-        "kind" if as_backend else "backend": getattr(args, "backend", "local"),
+        "backend": getattr(args, "backend", "local"),
         "workers": getattr(args, "workers", 2),
         "address": getattr(args, "address", None),
     }
@@ -542,9 +543,10 @@ def stage_push(args: argparse.Namespace, log: Progress) -> StageResult:
     from canny_twin.studies import social_navigation
 
     # the participants run in parallel as shards: the same results as one after another
+    options = _backend(args)
     twin = social_navigation.run_twin(
         data=None, quick=not args.full, seed=0, out=_results(args), write_replay=write_push_replay,
-        backend=Backend(**_backend(args, as_backend=True)),
+        backend=Backend(options["backend"], options["workers"], options["address"]),
     )  # fmt: skip
     people = len(twin.get("per_participant", [])) or None
     basis = f"{'quick run' if not args.full else 'full run'}" + (

@@ -24,7 +24,7 @@ def _square(x: int) -> int:
 def test_a_backend_says_what_is_wrong_with_it() -> None:
     with pytest.raises(ValueError, match="backend must be one of"):
         Backend("spark")
-    with pytest.raises(ValueError, match="workers must be an int >= 1"):
+    with pytest.raises(ValueError, match=r"Backend.workers must be an integer >= 1"):
         Backend("local", 0)
     with pytest.raises(ValueError, match="use it with backend 'ray'"):
         Backend("local", 2, "auto")

@@ -61,6 +61,7 @@ from canny_twin.data.collision_data import (
     stop_and_perceive,
 )
 from canny_twin.learners import collision_fcn as fcn
+from canny_twin.learners.seeding import torch_threads
 from canny_twin.provenance import REPO, provenance
 from canny_twin.scenes.mapping import (
     ground_truth_map,
@@ -236,10 +237,14 @@ def proxy_network(job: tuple) -> dict:
     """One proxy of :func:`proxies` as a shard: the dilated FCN trained (or loaded from its
     cache) on the proxy dataset at ``data_path`` on ``threads`` torch threads, and its test-room
     scores."""
+    data_path, free_heading, tests, threads = job
+    with torch_threads(threads):
+        return _proxy_scores(data_path, free_heading, tests)
+
+
+def _proxy_scores(data_path: str, free_heading: str, tests: list) -> dict:
     from canny_twin.learners.collision_fcn import EPOCHS, TrainConfig
 
-    data_path, free_heading, tests, threads = job
-    torch.set_num_threads(threads)
     data = load_dataset(data_path)
     index = data.select(split_seeds("train") + split_seeds("val"))
     cfg = TrainConfig(epochs=EPOCHS, seed=0, free_heading=free_heading)

@@ -55,6 +55,7 @@ from canny_twin.data.collision_data import (
     load_dataset,
 )
 from canny_twin.learners import collision_fcn as fcn
+from canny_twin.learners.seeding import torch_threads
 from canny_twin.provenance import REPO, provenance, sha256
 from canny_twin.robot import constants as C
 from canny_twin.robot.grid_map import UNKNOWN, Grid, extract_patches
@@ -203,12 +204,8 @@ def train_network(job: tuple) -> tuple[torch.nn.Module, dict]:
     """:func:`train_model` as a shard: ``(arch, data, index, cfg, cache, threads)``, trained on
     ``threads`` torch threads (restored afterwards)."""
     arch, data, index, cfg, cache, threads = job
-    before = torch.get_num_threads()
-    torch.set_num_threads(threads)
-    try:
+    with torch_threads(threads):
         return train_model(arch, data, index, cfg, cache=cache)
-    finally:
-        torch.set_num_threads(before)
 
 
 # --- navigation (Fig. 4.1) ---------------------------------------------------------------------
@@ -623,17 +620,13 @@ def fig4_6_network(job: tuple) -> tuple[float, float]:
     trained (or loaded from ``cache``) on one thread, and its AP on the known and unknown
     examples."""
     data, fit, known, unknown, cfg, n, cache = job
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # the same figures wherever it runs
-    try:
+    with torch_threads(1):  # the same figures wherever it runs
         model, _ = train_model("dilated_fcn", data, fit, cfg, n=n, cache=cache)
         aps = []
         for sel in (known, unknown):
             src, _ = patch_source(data, sel, n)
             p, y = src(np.arange(len(sel)))
             aps.append(average_precision(fcn.classify_patches(model, p), y))
-    finally:
-        torch.set_num_threads(threads)
     return aps[0], aps[1]
 
 

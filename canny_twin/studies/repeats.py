@@ -36,17 +36,14 @@ FORCE_EPOCHS = 15  # the full run's TDNN (force_filters.Args: 15 epochs)
 
 def _force(job: tuple) -> dict:
     data_dir, seed, kalman_e_f = job
-    import torch
-
     from canny_twin.learners.force_filters import read_force_set
     from canny_twin.learners.force_metrics import e_force
     from canny_twin.learners.tdnn import TDNNConfig, train_tdnn
 
-    torch.set_num_threads(1)
     sets = {n: read_force_set(Path(data_dir) / f"{n}.h5") for n in
             ("vinyl_motion_train", "vinyl_motion_val", "vinyl_motion_test")}  # fmt: skip
     cfg = TDNNConfig(epochs=FORCE_EPOCHS, seed=seed, threads=1)
-    filt, _ = train_tdnn(sets["vinyl_motion_train"], sets["vinyl_motion_val"], cfg)
+    filt, _ = train_tdnn(sets["vinyl_motion_train"], sets["vinyl_motion_val"], cfg)  # 1 thread
     test = sets["vinyl_motion_test"]
     w, _ = filt.filter_sequence(test.ft, test.imu, test.episode)
     e_f = e_force(w, test.wrench)
@@ -55,18 +52,15 @@ def _force(job: tuple) -> dict:
 
 def _collision(job: tuple) -> dict:
     data_path, seed, maps = job
-    import torch
-
     from canny_twin.data.collision_data import load_dataset
     from canny_twin.learners import collision_fcn as fcn
     from canny_twin.scenes.rooms import split_seeds
     from canny_twin.studies import collision_maps as cm
 
-    torch.set_num_threads(1)
     data = load_dataset(data_path)
     index = data.select(split_seeds("train") + split_seeds("val"))
     cfg = fcn.TrainConfig(epochs=cm.QUICK["epochs"], seed=seed, free_heading="robot")
-    model, _ = cm.train_model("dilated_fcn", data, index, cfg)
+    model, _ = cm.train_network(("dilated_fcn", data, index, cfg, None, 1))
     preds = [fcn.segment(model, occ) for occ, _ in maps]
     gts = [gt for _, gt in maps]
     fcn_scores = cm.scores_pr(preds, gts)
