@@ -10,6 +10,7 @@ from gymnasium import spaces
 from canny_twin.checks import require_real
 from canny_twin.envs.base import CannyEnv
 from canny_twin.robot import constants as C
+from canny_twin.robot.perception import DEFAULT_ESTIMATOR, ContactPerception
 from canny_twin.robot.sensors import (
     ExternalForceEstimator,
     SensorNoise,
@@ -18,13 +19,7 @@ from canny_twin.robot.sensors import (
 )
 from canny_twin.robot.twin import CannyTwin
 from canny_twin.scenes.mapping import reachable_poses_mask, room_grid, sample_free_poses
-from canny_twin.scenes.rooms import (
-    FORCE_THRESHOLD,
-    Room,
-    RoomContact,
-    generate_room,
-    perceives_collision,
-)
+from canny_twin.scenes.rooms import FORCE_THRESHOLD, Room, RoomContact, generate_room
 
 BIG = 1e3
 
@@ -50,28 +45,36 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
     ## Episode End
     Terminated at a perceived collision: the magnitude of the perceived force exceeds
     ``force_threshold``, or when the robot tips over (``info["tipped"]``, the base class);
-    truncated by the TimeLimit of the registration. The perceived force is the tared F/T force
-    by default, or, with ``force_filter``, the filter's external-force estimate: the reading with
-    the shell's own inertia and rocking removed, which is what a collision threshold is meant
-    for (the raw reading of a spinning robot crosses 50 N with nothing touched;
-    ``benchmarks/false_alarms.py`` measures the rates per motion type).
+    truncated by the TimeLimit of the registration. The perceived force is the external-force
+    estimate of :class:`~canny_twin.robot.perception.ContactPerception`, by default the shipped
+    TDNN filter of chapter 3 (``perception="tdnn"``): the reading with the shell's own inertia
+    and rocking removed, which is what a collision threshold is meant for (the raw reading of a
+    spinning robot crosses 50 N with nothing touched; ``benchmarks/false_alarms.py`` measures
+    the rates per motion type). ``perception="raw"`` thresholds the tared reading, as the
+    thesis' chapter 4 does.
 
     ## Info
     ``contact`` the ground-truth contact of any robot geom with the room, ``impact_point`` its
     world (x, y) (zeros without contact), ``pose``, ``perceived`` the collision flag,
-    ``perceived_force`` (3,) the force it thresholds (N), ``tipped``.
+    ``perceived_force`` (3,) the force it thresholds (N, sensor frame), ``p_push`` the
+    estimator's probability of a push, ``perceived_impact_point`` (3,) where the estimate's line
+    of action enters the shell, world frame, and ``perceived_impact_valid`` whether it has one
+    (not below 5 N, nor for a line that misses the side and top: the point is zeros then),
+    ``tipped``.
 
     ## Arguments
     ``room``: a :class:`~canny_twin.scenes.rooms.Room` or a room seed (int); ``force_threshold``
     (N); ``camera_name`` (default ``"overhead"``: steep enough that the room's 2 m walls never hide
     the robot; ``"follow"`` would often look from inside a wall); ``floor``, ``noise``,
-    ``render_mode`` and the rest as the base class; ``force_filter``: ``None`` (threshold the
-    tared reading) or an :class:`~canny_twin.robot.sensors.ExternalForceEstimator` (any chapter 3
-    filter, e.g. the shipped TDNN: ``canny_twin.studies.force_filters.shipped_filters()["nn"]``),
-    reset at every episode start and updated at every 50 Hz step.
+    ``render_mode`` and the rest as the base class; ``perception``: ``"tdnn"`` (default, the
+    shipped TDNN), ``"raw"`` (the tared reading) or any
+    :class:`~canny_twin.robot.sensors.ExternalForceEstimator` (every chapter 3 filter, e.g.
+    ``canny_twin.studies.force_filters.shipped_filters()["kalman"]``), reset at every episode
+    start and updated at every 50 Hz step.
 
     ## Version History
-    - v0: initial version.
+    - v0: initial version; the default perception moved from the raw reading to the TDNN
+      (issue 17: ``perception="raw"`` gives the earlier episodes).
     """
 
     metadata: ClassVar[dict[str, Any]] = CannyEnv.metadata
@@ -84,7 +87,7 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         floor: str = "vinyl",
         noise: SensorNoise | None = None,
         camera_name: str | None = "overhead",
-        force_filter: ExternalForceEstimator | None = None,
+        perception: str | ExternalForceEstimator = DEFAULT_ESTIMATOR,
         **kwargs: Any,
     ) -> None:
         self.room = generate_room(room) if isinstance(room, (int, np.integer)) else room
@@ -93,19 +96,17 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         require_real("CannyCollisionEnv", "force_threshold", force_threshold, low=0.0,
                      open_low=True)  # fmt: skip
         self.force_threshold = float(force_threshold)
-        if force_filter is not None and not isinstance(force_filter, ExternalForceEstimator):
-            raise TypeError(
-                "CannyCollisionEnv: force_filter must be None or have update(ft, imu) and "
-                f"reset() (an ExternalForceEstimator), got {type(force_filter).__name__}"
-            )
-        self.force_filter = force_filter
+        try:
+            self.perception = ContactPerception(perception, self.force_threshold)
+        except (TypeError, ValueError) as err:
+            raise type(err)(f"CannyCollisionEnv: {err}") from None
         super().__init__(floor=floor, noise=noise, camera_name=camera_name, **kwargs)
         self._contact = RoomContact(self.twin.model, self.twin.ids.robot_bodies)
         self._grid = room_grid(self.room)
         self._free = reachable_poses_mask(self.room, self._grid)
         self._dirs = laser_directions()
         self._reading = self.twin.read()
-        self._force = self._reading.ft[:3].copy()
+        self._percept = self.perception.read(self._reading)
         self._scan = np.full(C.LASER_RAYS, C.LASER_RANGE)
         self.observation_space = spaces.Dict(
             {
@@ -123,8 +124,7 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
     def reset_model(self) -> dict[str, np.ndarray]:
         pose = sample_free_poses(self._free, self._grid, 1, self.np_random)[0]
         self.twin.reset(pose=tuple(float(v) for v in pose))
-        if self.force_filter is not None:
-            self.force_filter.reset()
+        self.perception.reset()
         self._sense()
         return self._get_obs()
 
@@ -134,15 +134,9 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
 
     def _sense(self) -> None:
         """The step's F/T, IMU and laser readings (their noise draws here), and the force the
-        collision threshold sees (the filter advances here, once per step)."""
+        collision threshold sees (the estimator advances here, once per step)."""
         self._reading = self.twin.read()
-        reading = self._reading
-        if self.force_filter is None:
-            self._force = reading.ft[:3].copy()
-        else:
-            imu = np.concatenate([reading.imu_acc, reading.imu_gyro])
-            wrench, _ = self.force_filter.update(reading.ft, imu)
-            self._force = np.array(wrench[:3], dtype=np.float64)
+        self._percept = self.perception.read(self._reading)
         twin = self.twin
         self._scan = laser_scan(
             twin.model,
@@ -168,19 +162,32 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         return 0.0, {}
 
     def _perceived(self) -> bool:
-        return perceives_collision(self._force, self.force_threshold)
+        return self._percept.crossed
+
+    def _perceived_impact_world(self) -> tuple[bool, np.ndarray]:
+        """Whether the percept has an impact point, and the point in the world (zeros if not,
+        as ``impact_point``: Gymnasium's determinism check compares infos without NaN)."""
+        point = self._percept.impact_point
+        if not np.isfinite(point).all():
+            return False, np.zeros(3)
+        origin, rotation = self.twin.sensor_frame()
+        return True, origin + rotation @ point
 
     def _terminated(self) -> bool:
         return self._perceived()
 
     def _get_info(self) -> dict[str, Any]:
         touching, point = self._contact(self.twin.data)
+        has_impact, perceived_point = self._perceived_impact_world()
         return {
             "contact": bool(touching),
             "impact_point": point if point is not None else np.zeros(2),
             "pose": self.twin.base_pose(),
             "perceived": self._perceived(),
-            "perceived_force": self._force.copy(),
+            "perceived_force": self._percept.wrench[:3].copy(),
+            "p_push": self._percept.p_push,
+            "perceived_impact_point": perceived_point,
+            "perceived_impact_valid": has_impact,
         }
 
     def _get_reset_info(self) -> dict[str, Any]:

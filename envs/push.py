@@ -254,7 +254,7 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         offset = float(self.np_random.uniform(-self.start_offset, self.start_offset))
         start = self.layout.start_xy + np.array([0.0, offset])
         self.scene.reset(start, yaw=ROBOT_YAW)
-        self.feedback.reset()
+        self.feedback.reset(self.twin)
         self._hand = np.zeros(3)
         self._dist = self._prev_dist = float(np.linalg.norm(self._goal - start))
         self._min_dist = float(np.linalg.norm(self.layout.people_xy - start, axis=1).min())

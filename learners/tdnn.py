@@ -11,11 +11,13 @@ SGD with momentum. The regression runs in units of the training set's per-compon
 RMS over the contact frames (so forces and torques weigh alike); that scale is part of the
 checkpoint.
 
-On the robot the filter runs in numpy (:class:`TDNNFilter`): the normalization is folded into
-the first layer, the two head layers are stacked into one matrix, the delay line is a doubled
-ring buffer whose window is always one contiguous slice, so an update is four small
-matrix-vector products. Checkpoints hold plain tensors and dicts only and load with
-``torch.load(weights_only=True)``: no code runs when reading one.
+On the robot the filter runs in numpy (:class:`TDNNFilter` over the robot layer's
+:class:`~canny_twin.robot.perception.TDNNRuntime`, :func:`fold`): the normalization is folded
+into the first layer, the two head layers are stacked into one matrix, the delay line is a
+doubled ring buffer whose window is always one contiguous slice, so an update is four small
+matrix-vector products. :func:`export_runtime` writes that runtime as a torch-free ``.npz``, the
+file the environments perceive contact with. Checkpoints hold plain tensors and dicts only and
+load with ``torch.load(weights_only=True)``: no code runs when reading one.
 """
 
 from __future__ import annotations
@@ -39,12 +41,15 @@ from canny_twin.learners.force_filters import (
     episode_bounds,
 )
 from canny_twin.learners.seeding import seed_everything
+from canny_twin.robot.perception import TDNNRuntime
 
 __all__ = [
     "CHECKPOINT_FORMAT",
     "TDNN",
     "TDNNConfig",
     "TDNNFilter",
+    "export_runtime",
+    "fold",
     "load_checkpoint",
     "save_checkpoint",
     "train_tdnn",
@@ -278,6 +283,41 @@ def train_tdnn(
     return filt, TrainResult(history=history, best_epoch=best_epoch, train_s=train_s)
 
 
+def fold(
+    model: TDNN, config: TDNNConfig, mean: FloatArray, std: FloatArray, target_scale: FloatArray
+) -> TDNNRuntime:
+    """The trained network as the robot layer's numpy runtime (float32 folded weights).
+
+    The delay line holds centred samples (x - mean) and 1 / std is folded into the first layer
+    (folding the mean too would cancel large terms in float32). The regression part is linear
+    end to end: its two layers, scaled to N and N m, fold into rows 0..5. The classification
+    layer uses sigmoid(z) = (1 + tanh(z / 2)) / 2: rows 6.. hold z / 2, and the output weights
+    absorb the halves.
+    """
+    sd = {k: v.detach().cpu().numpy().astype(np.float32) for k, v in model.state_dict().items()}
+    mean = np.asarray(mean, dtype=np.float32)
+    std = np.asarray(std, dtype=np.float32)
+    scale = np.asarray(target_scale, dtype=np.float64)
+    w_ro = sd["reg_out.weight"].astype(np.float64)
+    w_reg = (w_ro @ sd["reg_hidden.weight"]) * scale[:, None]
+    b_reg = (w_ro @ sd["reg_hidden.bias"] + sd["reg_out.bias"]) * scale
+    w_co = sd["cls_out.weight"][0].astype(np.float64)
+    return TDNNRuntime(
+        memory=config.memory,
+        channels=config.channels,
+        w1=sd["trunk.0.weight"] / std[None, :],
+        b1=sd["trunk.0.bias"],
+        mean_ch=mean[: config.channels],
+        w2=sd["trunk.2.weight"],
+        b2=sd["trunk.2.bias"],
+        wh=np.vstack([w_reg, 0.5 * sd["cls_hidden.weight"]]),
+        bh=np.concatenate([b_reg, 0.5 * sd["cls_hidden.bias"]]),
+        wc=0.5 * w_co,
+        bc=np.float64(0.5 * w_co.sum() + sd["cls_out.bias"][0]),
+        mean=mean,
+    )
+
+
 class TDNNFilter(StreamingForceFilter):
     """The trained TDNN as a streaming numpy filter (float32), p = p(xi) of Eq. 3.29.
 
@@ -303,80 +343,16 @@ class TDNNFilter(StreamingForceFilter):
         self.mean = np.asarray(mean, dtype=np.float32)
         self.std = np.asarray(std, dtype=np.float32)
         self.target_scale = np.asarray(target_scale, dtype=np.float32)
-        sd = {k: v.detach().cpu().numpy().astype(np.float32) for k, v in model.state_dict().items()}
-        w1, b1 = sd["trunk.0.weight"], sd["trunk.0.bias"]
-        # the delay line holds centred samples (x - mean); 1 / std is folded into the first
-        # layer (folding the mean too would cancel large terms in float32)
-        self._w1 = np.ascontiguousarray(w1 / self.std[None, :])
-        self._b1 = b1
-        self._mean_ch = np.ascontiguousarray(self.mean[: config.channels])
-        self._w2, self._b2 = sd["trunk.2.weight"], sd["trunk.2.bias"]
-        k = config.head
-        scale = self.target_scale.astype(np.float64)
-        # The regression part is linear end to end: fold its two layers (scaled to N, N m)
-        # into rows 0..5. The classification layer uses sigmoid(z) = (1 + tanh(z / 2)) / 2:
-        # rows 6.. hold z / 2, and the output weights absorb the halves.
-        w_ro = sd["reg_out.weight"].astype(np.float64)
-        w_reg = (w_ro @ sd["reg_hidden.weight"]) * scale[:, None]
-        b_reg = (w_ro @ sd["reg_hidden.bias"] + sd["reg_out.bias"]) * scale
-        self._wh = np.vstack([w_reg, 0.5 * sd["cls_hidden.weight"]]).astype(np.float32)
-        self._bh = np.concatenate([b_reg, 0.5 * sd["cls_hidden.bias"]]).astype(np.float32)
-        w_co = sd["cls_out.weight"][0].astype(np.float64)
-        self._wc = (0.5 * w_co).astype(np.float32)
-        self._bc = float(0.5 * w_co.sum() + sd["cls_out.bias"][0])
-        self._len = config.memory + 1
-        self._ch = config.channels
-        self._ring = np.zeros((2 * self._len, self._ch), dtype=np.float32)
-        self._flat = self._ring.reshape(-1)
-        self._pos = 0
-        self._fresh = True
-        self._h1 = np.empty(config.hidden, dtype=np.float32)
-        self._h2 = np.empty(config.hidden, dtype=np.float32)
-        self._z = np.empty(6 + k, dtype=np.float32)
+        self.runtime = fold(model, config, self.mean, self.std, self.target_scale)
 
     def reset(self) -> None:
-        self._fresh = True
+        self.runtime.reset()
 
     def update(self, ft: FloatArray, imu: FloatArray) -> tuple[FloatArray, float]:
-        ring, n = self._ring, self._len
-        p = 0 if self._fresh else self._pos
-        row = ring[p]
-        row[:6] = ft
-        if self._ch == 12:
-            row[6:] = imu
-        row -= self._mean_ch
-        if self._fresh:
-            ring[:] = row
-            self._pos = 0
-            self._fresh = False
-        else:
-            # rows p and p + n mirror each other; the window is rows p + 1 .. p + n
-            ring[p + n] = row
-            self._pos = p + 1 if p + 1 < n else 0
-        start = self._pos * self._ch  # oldest sample of the window
-        x = self._flat[start : start + n * self._ch]
-        h1, h2, z = self._h1, self._h2, self._z
-        np.dot(self._w1, x, out=h1)
-        h1 += self._b1
-        np.maximum(h1, 0.0, out=h1)
-        np.dot(self._w2, h1, out=h2)
-        h2 += self._b2
-        np.maximum(h2, 0.0, out=h2)
-        np.dot(self._wh, h2, out=z)
-        z += self._bh
-        t = z[6:]
-        np.tanh(t, out=t)
-        logit = float(np.dot(self._wc, t)) + self._bc
-        p_contact = 1.0 / (1.0 + math.exp(-logit))
-        return z[:6] * p_contact, p_contact
+        return self.runtime.update(ft, imu)
 
     def _forward(self, x: NDArray[np.float32]) -> tuple[FloatArray, FloatArray]:
-        h = np.maximum(x @ self._w1.T + self._b1, 0.0)
-        h = np.maximum(h @ self._w2.T + self._b2, 0.0)
-        z = h @ self._wh.T + self._bh
-        logit = np.tanh(z[:, 6:]) @ self._wc + self._bc
-        p = 1.0 / (1.0 + np.exp(-logit.astype(np.float64)))
-        return z[:, :6].astype(np.float64) * p[:, None], p
+        return self.runtime.forward(x)
 
     def filter_sequence(
         self, ft: FloatArray, imu: FloatArray, episode: NDArray[np.integer] | None = None
@@ -448,3 +424,12 @@ def load_checkpoint(path: str | Path) -> TDNNFilter:
     except (KeyError, TypeError, RuntimeError, AttributeError, ValueError) as err:
         raise ValueError(f"corrupt TDNN checkpoint {path}: {err}") from err
     return TDNNFilter(model, config, mean, std, scale)
+
+
+def export_runtime(filt: TDNNFilter, path: str | Path) -> Path:
+    """Write the filter's numpy runtime (folded float32 weights, no torch, no pickles) to
+    ``path``: what :meth:`canny_twin.robot.perception.TDNNRuntime.load` reads."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    filt.runtime.save(path)
+    return path

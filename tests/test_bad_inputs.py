@@ -63,7 +63,7 @@ def _report_tally():
 
 ENV_ARGS = {
     "CannyForce-v0": ("motion", "start_radius", "no_contact_point", "floor", "noise", "press"),
-    "CannyCollision-v0": ("room", "force_threshold", "floor", "force_filter"),
+    "CannyCollision-v0": ("room", "force_threshold", "floor", "perception"),
     "CannyPush-v0": (
         "n_people", "obstacle", "force_gain", "start_offset", "goal_tolerance",
         "progress_weight", "discomfort_weight", "push_weight", "goal_reward", "force_source",

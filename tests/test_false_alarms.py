@@ -1,4 +1,4 @@
-"""Perceiving collisions on a filter's estimate (CannyCollision-v0's force_filter) and the pure
+"""Perceiving collisions on a filter's estimate (CannyCollision-v0's perception) and the pure
 bookkeeping of benchmarks/false_alarms.py."""
 
 from __future__ import annotations
@@ -77,8 +77,8 @@ def test_the_env_perceives_on_the_filter_as_the_study_computes_it() -> None:
     filtered_at = fa.first_crossing(wrench)
     assert raw_at != fa.NEVER  # spinning at 2.5 rad/s: the raw reading crosses 50 N
 
-    for filt, expected in ((None, raw_at), (lowpass, filtered_at)):
-        env = gym.make("CannyCollision-v0", room=43, force_filter=filt).unwrapped
+    for filt, expected in (("raw", raw_at), (lowpass, filtered_at)):
+        env = gym.make("CannyCollision-v0", room=43, perception=filt).unwrapped
         env.reset(seed=5)
         policy = fa.make_policy("spinning", env.action_space.high, np.random.default_rng(5))
         ended = fa.NEVER
@@ -89,23 +89,45 @@ def test_the_env_perceives_on_the_filter_as_the_study_computes_it() -> None:
                 assert info["perceived"] or info["tipped"]
                 break
         assert ended == expected, (filt, ended, expected)
-        if filt is not None:
+        if filt != "raw":
             assert ended == fa.NEVER or np.linalg.norm(info["perceived_force"]) > 50.0
 
 
-def test_unfiltered_in_the_loop_is_the_default() -> None:
-    a = gym.make("CannyCollision-v0", room=43).unwrapped
-    b = gym.make("CannyCollision-v0", room=43, force_filter=Unfiltered()).unwrapped
-    a.reset(seed=1), b.reset(seed=1)
-    for _ in range(20):
-        _, _, _, _, ia = a.step(np.array([0.3, 0.0, 0.5]))
-        _, _, _, _, ib = b.step(np.array([0.3, 0.0, 0.5]))
-        np.testing.assert_array_equal(ia["perceived_force"], ib["perceived_force"])
+def test_the_shipped_tdnn_in_the_loop_is_the_default_and_raw_is_the_unfiltered_reading() -> None:
+    """Default perception: the shipped TDNN (its torch checkpoint and the numpy runtime the env
+    loads give the same estimate); ``"raw"`` is the learners' Unfiltered."""
+    nn = shipped_filters()["nn"]
+    envs = {
+        "default": gym.make("CannyCollision-v0", room=43).unwrapped,
+        "nn": gym.make("CannyCollision-v0", room=43, perception=nn).unwrapped,
+        "raw": gym.make("CannyCollision-v0", room=43, perception="raw").unwrapped,
+        "unfiltered": gym.make("CannyCollision-v0", room=43, perception=Unfiltered()).unwrapped,
+    }
+    for env in envs.values():
+        env.reset(seed=1)
+    moved = 0.0
+    for _ in range(40):
+        info = {k: env.step(np.array([0.3, 0.0, 0.5]))[4] for k, env in envs.items()}
+        np.testing.assert_array_equal(
+            info["default"]["perceived_force"], info["nn"]["perceived_force"]
+        )
+        np.testing.assert_array_equal(
+            info["raw"]["perceived_force"], info["unfiltered"]["perceived_force"]
+        )
+        moved = max(
+            moved,
+            float(
+                np.abs(info["raw"]["perceived_force"] - info["default"]["perceived_force"]).max()
+            ),
+        )
+    assert moved > 1.0, "the TDNN's estimate should differ from the raw reading while turning"
 
 
-def test_a_force_filter_without_update_and_reset_is_refused() -> None:
-    with pytest.raises(TypeError, match="force_filter.*update"):
-        gym.make("CannyCollision-v0", room=43, force_filter="nn")
+def test_a_perception_without_update_and_reset_is_refused() -> None:
+    with pytest.raises(ValueError, match="perception must be one of"):
+        gym.make("CannyCollision-v0", room=43, perception="nn")
+    with pytest.raises(TypeError, match="perception must be.*update"):
+        gym.make("CannyCollision-v0", room=43, perception=3)
 
 
 def test_spinning_alarms_the_raw_reading_but_not_the_tdnn() -> None:

@@ -5,9 +5,9 @@ learners -> studies -> benchmarks/CLI/replay):
 
 ====  =========  ==========================================================================
 0     base       ``canny_twin`` (the package ``__init__``), ``gl``, ``provenance``, ``atomic``,
-                 ``checks``, ``workers``, ``backends``, ``cli_args``, ``_moved``: infrastructure
-                 every layer may use; they import nothing of the package above the base (but
-                 ``__init__``'s registration, BY_DESIGN)
+                 ``checks``, ``workers``, ``backends``, ``model_store``, ``cli_args``,
+                 ``_moved``: infrastructure every layer may use; they import nothing of the
+                 package above the base (but ``__init__``'s registration, BY_DESIGN)
 1     robot      ``canny_twin.robot``
 2     scenes     ``canny_twin.scenes``
 3     envs       ``canny_twin.envs`` (``envs/``)
@@ -54,7 +54,7 @@ SCRIPTS = REPO / "benchmarks"  # walked for the sys.path / load-by-path rule onl
 LAYERS = ("base", "robot", "scenes", "envs", "data", "learners", "studies", "top")
 _BASE = {"canny_twin", "canny_twin.gl", "canny_twin.provenance", "canny_twin.cli_args",
          "canny_twin._moved", "canny_twin.atomic", "canny_twin.checks",
-         "canny_twin.workers", "canny_twin.backends"}  # fmt: skip
+         "canny_twin.workers", "canny_twin.backends", "canny_twin.model_store"}  # fmt: skip
 _PREFIXES = {
     "canny_twin.robot": "robot",
     "canny_twin.scenes": "scenes",

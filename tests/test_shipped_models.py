@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import shutil
 
+import numpy as np
 import pytest
 
 from canny_twin.data import shipped
@@ -40,6 +41,18 @@ def test_every_shipped_model_loads(name):
         from canny_twin.learners.tdnn import load_checkpoint
 
         assert load_checkpoint(path).config.memory >= 0
+    elif kind == "tdnn_runtime":
+        from canny_twin.learners.tdnn import load_checkpoint
+        from canny_twin.robot.perception import TDNNRuntime
+
+        runtime = TDNNRuntime.load(path)
+        source = shipped.manifest(name)["data"]
+        assert source["sha256"] == shipped.manifest(source["model"])["sha256"], (
+            "the runtime was exported from another checkpoint than the shipped one"
+        )
+        checkpoint = load_checkpoint(shipped.verified_file(source["model"])).runtime
+        for key, value in checkpoint.arrays().items():
+            np.testing.assert_array_equal(runtime.arrays()[key], value, err_msg=key)
     elif kind == "collision_fcn":
         from canny_twin.learners.collision_fcn import load_checkpoint
 

@@ -8,11 +8,13 @@ from canny_twin.studies import soak
 
 
 def test_a_short_shard_counts_its_steps_and_episodes() -> None:
-    part = soak.run_shard("CannyCollision-v0", "spinning", 400, seed=7)
+    part = soak.run_shard("CannyCollision-v0", "sign_flip", 400, seed=7)
     assert part["steps"] == 400
     assert part["crashes"] == 0 and part["nonfinite"] == 0 and part["mujoco_warnings"] == 0
-    # spinning perceives (raw reading) long before the 750-step limit: episodes end early
-    assert part["episodes"] >= 1 and part["perceived"] >= 1
+    # the sign-flip drive runs into the room's furniture (a perceived collision, with contact)
+    # or tips over long before the 750-step limit: episodes end early
+    assert part["episodes"] >= 2 and part["perceived"] >= 1 and part["tipped"] >= 1
+    assert part["perceived_free"] == 0, "the TDNN perceives no collision without contact"
 
 
 def test_shards_split_the_steps_evenly_over_envs_and_policies() -> None:

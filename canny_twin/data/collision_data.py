@@ -60,6 +60,7 @@ from canny_twin.provenance import sha256, versions
 from canny_twin.robot import constants as C
 from canny_twin.robot.geometry import impact_point_hexagon
 from canny_twin.robot.grid_map import UNKNOWN, Grid
+from canny_twin.robot.perception import ContactPerception
 from canny_twin.scenes.mapping import (
     front_point,
     ground_truth_map,
@@ -83,12 +84,14 @@ FORMAT = "canny-collisions/1"
 KIND_FRONT, KIND_INSIDE, KIND_IMPACT, KIND_NEAR_MISS = 0, 1, 2, 3
 IMPACT_MODES = ("hexagon", "circle", "front", "contact")
 HEADING_MODES = ("impact", "robot")
+PERCEPTIONS = (None, "tdnn")  # None: the tared reading (the thesis)
 THESIS_EXAMPLES = 206_532
 NEAR_MISS = (0.05, 0.10)  # m short of the hit: the free cell in front of a border, the one after
 GENERATOR = 6  # version of rooms, maps and drive loop; shards of another are regenerated
 
 
-_LATER_OPTIONS = ("near_miss",)  # off (None) = absent from a file's stored configuration
+# off (None) = absent from a file's stored configuration
+_LATER_OPTIONS = ("near_miss", "perception")
 
 
 @dataclass(frozen=True)
@@ -160,7 +163,19 @@ class CollisionConfig:
     seen at 45-90 deg to a border can be in collision, and Eq. 4.3's maximum over the 8
     headings then marks the free cells in front of every border."""
 
+    perception: str | None = None
+    """What the threshold is applied to (not in the thesis when set): ``None`` the tared F/T
+    reading, as the thesis perceives collisions (Sec. 4.4.1), and after the crossing its
+    average over ``impact_window`` with the shell's inertia removed (``inertia``);
+    ``"tdnn"`` the robot's contact perception (:class:`~canny_twin.robot.perception.
+    ContactPerception`, the shipped TDNN of chapter 3, the environments' default), and after the
+    crossing the average of its estimates over ``impact_window`` (the TDNN removes the inertia
+    itself, so ``inertia`` does not apply). ``benchmarks/whole_body.py`` trains Table 4.1's
+    dilated FCN on both and compares."""
+
     def __post_init__(self) -> None:
+        if self.perception not in PERCEPTIONS:
+            raise ValueError(f"perception must be one of {PERCEPTIONS}, got {self.perception!r}")
         if self.heading not in HEADING_MODES:
             raise ValueError(f"heading must be one of {HEADING_MODES}, got {self.heading!r}")
         if not (math.isfinite(self.impact_window) and self.impact_window >= 0.0):
@@ -275,13 +290,26 @@ def external_wrench(ft: np.ndarray, imu_acc: np.ndarray) -> np.ndarray:
     return np.r_[ft[:3] + inertial, ft[3:] + np.cross(lever, inertial)]
 
 
-def stop_and_perceive(twin, reading, config: CollisionConfig) -> np.ndarray:
+def stop_and_perceive(twin, reading, config: CollisionConfig, percept=None,
+                      perception=None) -> np.ndarray:  # fmt: skip
     """After a threshold crossing with ``reading`` (a :class:`~canny_twin.robot.twin.Reading`):
     stop, average the F/T and IMU readings over ``config.impact_window`` while the impact rings,
     remove the shell's inertia (``config.inertia``) and return the perceived impact point
-    (x, y, heading) of ``config.impact`` and ``config.heading`` (not ``"front"``)."""
+    (x, y, heading) of ``config.impact`` and ``config.heading`` (not ``"front"``).
+
+    With ``config.perception`` set, ``percept`` is the crossing's
+    :class:`~canny_twin.robot.perception.Percept` and ``perception`` the running
+    :class:`~canny_twin.robot.perception.ContactPerception`: its estimates are averaged instead
+    (no inertia to remove)."""
     window = round(config.impact_window / twin.control_dt)
     stop = np.zeros(3)
+    if perception is not None:
+        wrench = np.array(percept.wrench, dtype=np.float64)
+        for _ in range(window):
+            twin.step(stop)
+            wrench += perception.read(twin.read()).wrench
+        mode = "hexagon" if config.impact == "contact" else config.impact
+        return perceived_impact(twin, wrench / (window + 1), mode, config.heading)
     ft = np.array(reading.ft, dtype=np.float64)
     acc = np.array(reading.imu_acc, dtype=np.float64)
     for _ in range(window):
@@ -366,6 +394,10 @@ def drive_room(
     max_steps = round(config.max_run / twin.control_dt)
     threshold = config.force_threshold
     step, read = twin.step, twin.read
+    perception = (
+        None if config.perception is None else ContactPerception(config.perception, threshold)
+    )
+    percept = None
     # The base's recent planar poses (x, y, yaw), for near misses: a ring of two seconds.
     ring = 2 * every if config.near_miss is not None else 0
     history = np.zeros((max(ring, 1), 3))
@@ -376,6 +408,8 @@ def drive_room(
     while len(labels) < budget:
         start = sample_free_poses(mask, grid, 1, rng)[0]
         _restart(twin, state, start)
+        if perception is not None:
+            perception.reset()
         if state is None and not twin.floor.textured:
             state = np.empty(mujoco.mj_stateSize(twin.model, mujoco.mjtState.mjSTATE_INTEGRATION))
             mujoco.mj_getState(twin.model, twin.data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
@@ -385,7 +419,12 @@ def drive_room(
                 history[k % ring] = twin.base_pose()
                 touched[k % ring] = contact(twin.data)[0]
             reading = read()
-            if perceives_collision(reading.ft, threshold):
+            if perception is None:
+                crossed = perceives_collision(reading.ft, threshold)
+            else:
+                percept = perception.read(reading)
+                crossed = percept.crossed
+            if crossed:
                 pose = twin.base_pose()
                 if ring:
                     back = near_miss_back(history, k, ring, config.near_miss, rng)
@@ -401,9 +440,10 @@ def drive_room(
                     poses.append(front_point(pose))  # a shortcut: the robot's heading
                 elif true_pose is not None:
                     poses.append(true_pose)
-                    stop_and_perceive(twin, reading, config)  # the same stop as the others
+                    # the same stop as the others
+                    stop_and_perceive(twin, reading, config, percept, perception)
                 else:
-                    poses.append(stop_and_perceive(twin, reading, config))
+                    poses.append(stop_and_perceive(twin, reading, config, percept, perception))
                 labels.append(1)
                 kinds.append(KIND_IMPACT)
                 runs.append(run)
@@ -689,12 +729,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"(default: {','.join(default.splits)})",
     )
     parser.add_argument("--floor", choices=list(FLOORS), default=default.floor)
+    parser.add_argument(
+        "--perception",
+        choices=["raw", "tdnn"],
+        default="raw",
+        help="what the collision threshold sees: the tared reading as in the thesis (default) "
+        "or the robot's contact perception, the shipped TDNN (CollisionConfig.perception)",
+    )
     add_backend_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no line per finished room")
     args = parser.parse_args(argv)
     backend = backend_from_args(parser, args)
     config = dataclasses.replace(
-        default, examples=args.examples, splits=tuple(args.splits), floor=args.floor
+        default,
+        examples=args.examples,
+        splits=tuple(args.splits),
+        floor=args.floor,
+        perception=None if args.perception == "raw" else args.perception,
     )
     start = time.perf_counter()
     try:

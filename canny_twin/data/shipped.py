@@ -25,64 +25,16 @@ from pathlib import Path
 from typing import Any
 
 from canny_twin.atomic import atomic_path, write_json
-from canny_twin.provenance import REPO, provenance, sha256
-
-MODELS_DIR = REPO / "models"
-
-
-class ShippedModelError(ValueError):
-    """A shipped model is missing, or its file does not match its manifest."""
-
-
-MANIFEST_SUFFIX = ".manifest.json"
-
-
-def manifest_path(name: str, root: Path = MODELS_DIR) -> Path:
-    return Path(root) / f"{name}{MANIFEST_SUFFIX}"
-
-
-def manifest(name: str, root: Path = MODELS_DIR) -> dict[str, Any]:
-    """The manifest of model ``name``; ShippedModelError when it is missing or unreadable."""
-    path = manifest_path(name, root)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ShippedModelError(
-            f"no shipped model {name!r}: {path} is missing (available: {names(root) or 'none'})"
-        ) from None
-    except (OSError, json.JSONDecodeError) as err:
-        raise ShippedModelError(f"manifest {path} is unreadable: {err}") from err
-    for key in ("file", "sha256", "kind", "command"):
-        if key not in data:
-            raise ShippedModelError(f"manifest {path} lacks {key!r}")
-    return data
-
-
-def names(root: Path = MODELS_DIR) -> list[str]:
-    """Names of the shipped models (one per manifest)."""
-    return sorted(
-        p.name.removesuffix(MANIFEST_SUFFIX) for p in Path(root).glob(f"*{MANIFEST_SUFFIX}")
-    )
-
-
-def verified_file(name: str, root: Path = MODELS_DIR) -> Path:
-    """The model file of ``name`` after checking its size and SHA-256 against the manifest."""
-    info = manifest(name, root)
-    path = Path(root) / info["file"]
-    if not path.is_file():
-        raise ShippedModelError(f"shipped model {name!r}: {path} is missing")
-    if "bytes" in info and path.stat().st_size != info["bytes"]:
-        raise ShippedModelError(
-            f"shipped model {name!r}: {path} has {path.stat().st_size} bytes, its manifest "
-            f"says {info['bytes']} (truncated or replaced; retrain with: {info['command']})"
-        )
-    digest = sha256(path)
-    if digest != info["sha256"]:
-        raise ShippedModelError(
-            f"shipped model {name!r}: {path} has sha256 {digest[:12]}..., its manifest says "
-            f"{info['sha256'][:12]}... (edited or corrupt; retrain with: {info['command']})"
-        )
-    return path
+from canny_twin.model_store import (  # noqa: F401  (the store's names, re-exported)
+    MANIFEST_SUFFIX,
+    MODELS_DIR,
+    ShippedModelError,
+    manifest,
+    manifest_path,
+    names,
+    verified_file,
+)
+from canny_twin.provenance import provenance, sha256
 
 
 def load_json_model(name: str, root: Path = MODELS_DIR) -> dict[str, Any]:

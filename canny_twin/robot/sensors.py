@@ -56,10 +56,10 @@ class SensorNoise:
 class ExternalForceEstimator(Protocol):
     """A streaming estimate of the external wrench from the 50 Hz F/T and IMU readings.
 
-    The structural type an environment takes to perceive contact on the estimate instead of the
-    raw reading (``CannyCollision-v0``'s ``force_filter``): the learned and model-based filters of
-    chapter 3 (:mod:`canny_twin.learners.force_filters`) fit it. Declared here, in the robot
-    layer, so the environments need not import the learners.
+    The structural type the robot's contact perception runs on instead of the raw reading
+    (:class:`canny_twin.robot.perception.ContactPerception`): the learned and model-based
+    filters of chapter 3 (:mod:`canny_twin.learners.force_filters`) fit it. Declared here, in
+    the robot layer, so the environments need not import the learners.
     """
 
     def update(self, ft: np.ndarray, imu: np.ndarray) -> tuple[np.ndarray, float]:

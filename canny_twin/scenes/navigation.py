@@ -16,6 +16,11 @@ The interaction force comes from a selectable source (:func:`force_source`):
   base (limited to 0.75 m/s) is thrown off the hand, the contact chatters, the push stalls the
   robot in front of the person and the repeated shoves tip the 1.3 m tall robot over. The real
   robot never sees such impulses: its mount elasticity and its filter low-pass them;
+* ``"tdnn"``: the robot's contact perception (:class:`~canny_twin.robot.perception.
+  ContactPerception`, the shipped TDNN of chapter 3): its external-force estimate in the sensor
+  frame, rotated into the world plane. The TDNN removes the shell's inertia and rocking itself
+  and reports no force without a push (its estimate is p(push) times the wrench), so there is
+  no low-pass and no dead band to tune;
 * ``"ft"``: the F/T reading, rotated into the world plane, with the shell's inertial force
   compensated from the IMU, low-passed and with a dead band (:class:`FtForceFilter`);
 * any object with ``update(ft, imu) -> (wrench, p)`` (a force filter of ``canny_twin.learners``:
@@ -34,6 +39,7 @@ import numpy as np
 
 from canny_twin.robot import constants as C
 from canny_twin.robot.kinematics import world_to_body
+from canny_twin.robot.perception import ContactPerception
 from canny_twin.robot.sensors import ExternalForceEstimator
 
 NAV_SPEED = 0.4  # m/s along the path (Sec. 5.5.3)
@@ -180,6 +186,7 @@ class ContactForceFilter(PlanarLowpass):
 
 
 ForceSource = str | Callable[..., Any] | Any
+FORCE_SOURCES = ("tdnn", "ft", "contact")
 
 
 @dataclass
@@ -191,20 +198,28 @@ class ForceFeedback:
 
     def __post_init__(self) -> None:
         if isinstance(self.source, str):
-            if self.source not in ("ft", "contact"):
+            if self.source not in FORCE_SOURCES:
                 raise ValueError(
-                    f"force source must be 'ft', 'contact' or a filter, got {self.source!r}"
+                    f"force source must be one of {FORCE_SOURCES} or a filter, got {self.source!r}"
                 )
         elif not (isinstance(self.source, ExternalForceEstimator) or callable(self.source)):
             raise TypeError(
-                "force source must be 'ft', 'contact', a filter with update(ft, imu) and "
+                f"force source must be one of {FORCE_SOURCES}, a filter with update(ft, imu) and "
                 f"reset(), or a callable (reading, rotation) -> force, got {self.source!r}"
             )
         self._ft = FtForceFilter() if self.source == "ft" else None
         self._contact = ContactForceFilter() if self.source == "contact" else None
+        self._perception = ContactPerception("tdnn") if self.source == "tdnn" else None
 
-    def reset(self) -> None:
-        if self._ft is not None:
+    def reset(self, twin: Any = None) -> None:
+        """A new run begins; with the ``"tdnn"`` source and ``twin``, the perception starts from
+        the twin's reading at rest (started on a sample of an accelerating base, the TDNN's
+        delay line would hold that one sample eleven times, which looks like a push)."""
+        if self._perception is not None:
+            self._perception.reset()
+            if twin is not None:
+                self._perception.read(twin.read())
+        elif self._ft is not None:
             self._ft.reset()
         elif self._contact is not None:
             self._contact.reset()
@@ -217,6 +232,8 @@ class ForceFeedback:
             return self._contact.update(contact_force)
         reading = twin.read()
         _, rotation = twin.sensor_frame()
+        if self._perception is not None:
+            return (rotation @ self._perception.read(reading).wrench[:3])[:2]
         if self._ft is not None:
             return self._ft.update_world(reading.ft, reading.imu_acc, rotation)
         if isinstance(self.source, ExternalForceEstimator):

@@ -171,6 +171,7 @@ def run_pass(
     feedback = ForceFeedback(source=force_source)
     scene.reset(follower.path[0], seed=seed)
     twin = scene.twin
+    feedback.reset(twin)
     xs, fs = [], []
     discomfort = 0.0
     reached = False

@@ -26,6 +26,7 @@ import numpy as np
 from canny_twin.robot import constants as C
 from canny_twin.robot.floors import Floor
 from canny_twin.robot.model import build_spec
+from canny_twin.robot.perception import exceeds
 from canny_twin.robot.sensors import SensorNoise
 from canny_twin.robot.twin import CannyTwin
 
@@ -44,11 +45,11 @@ FORCE_THRESHOLD = 50.0  # N, tared |F|: driving at 0.4 m/s on vinyl stays below 
 def perceives_collision(ft, threshold: float = FORCE_THRESHOLD) -> bool:
     """Whether a tared F/T reading is a perceived collision (Sec. 4.4.1): |F| > ``threshold``.
 
-    The one test of the chapter: the dataset generator, ``CannyCollision-v0`` and the replays
-    all call it. Squared and in plain floats, as it runs at every 50 Hz sample of the hot loop.
+    The one test of the chapter: the dataset generator and the replays call it, and the
+    environments' :class:`~canny_twin.robot.perception.ContactPerception` applies the same
+    :func:`~canny_twin.robot.perception.exceeds` to its estimate.
     """
-    fx, fy, fz = float(ft[0]), float(ft[1]), float(ft[2])
-    return fx * fx + fy * fy + fz * fz > threshold * threshold
+    return exceeds(ft, threshold)
 
 
 @dataclass(frozen=True)

@@ -360,13 +360,15 @@ def dataset(
     log=lambda s: None,
     near_miss: tuple[float, float] | None = None,
     backend: Backend | None = None,
+    perception: str | None = None,
 ) -> tuple[Path, dict, float, bool]:
     """Generate (or reuse) the collision dataset in ``data_dir``: (path, manifest, generation
     seconds, fresh). The generation time of the run that made it is kept beside it in
     ``generation_time.json``, so a reused dataset still reports it. ``near_miss``: see
-    :attr:`CollisionConfig.near_miss` (off: the thesis' examples)."""
+    :attr:`CollisionConfig.near_miss` (off: the thesis' examples); ``perception``: see
+    :attr:`CollisionConfig.perception` (off: the thesis' raw reading)."""
     t0 = time.perf_counter()
-    config = CollisionConfig(examples=examples, near_miss=near_miss)
+    config = CollisionConfig(examples=examples, near_miss=near_miss, perception=perception)
     path = generate_dataset(data_dir, config, seed=seed, log=log, backend=backend)
     elapsed = time.perf_counter() - t0
     manifest = json.loads((data_dir / "manifest.json").read_text())

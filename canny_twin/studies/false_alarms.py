@@ -7,7 +7,7 @@ Every motion type of :mod:`canny_twin.studies.drive_policies` drives ``CannyColl
 test rooms from random free poses for ``--seconds`` (or until the robot tips). The F/T and IMU
 readings and the ground-truth contact are logged at 50 Hz with the perception threshold out of
 the way; each estimator then runs causally over every log (``filter_sequence`` from the episode's
-start, which is what the env's ``force_filter`` does step by step; a test checks the two agree),
+start, which is what the env's ``perception`` does step by step; a test checks the two agree),
 and its perceived collision is the first sample whose force magnitude exceeds the env's
 threshold (50 N). Estimators: ``raw`` the tared reading (the env's default), and the shipped
 ``lowpass``, ``kalman`` and ``nn`` (the TDNN) filters of the full chapter 3 run.
@@ -148,17 +148,19 @@ def estimators() -> dict:
 
 def measure(
     motions=MOTIONS, *, episodes: int = 24, seconds: float = 10.0, rooms: int = 3, seed: int = 0,
-    log=print,
+    log=print, filters: dict | None = None,
 ) -> dict:  # fmt: skip
-    """Drive every motion type, run every estimator over the logs, return the figures."""
+    """Drive every motion type, run every estimator over the logs, return the figures.
+    ``filters``: name -> chapter 3 filter (default :func:`estimators`; must hold ``"raw"``)."""
     import gymnasium as gym
 
     import canny_twin  # noqa: F401  (registers the ids)
 
-    filters = estimators()
+    filters = estimators() if filters is None else filters
     room_seeds = split_seeds("test")[:rooms]
     envs = {
-        r: gym.make("CannyCollision-v0", room=r, force_threshold=1e9).unwrapped for r in room_seeds
+        r: gym.make("CannyCollision-v0", room=r, force_threshold=1e9, perception="raw").unwrapped
+        for r in room_seeds
     }
     steps = round(seconds * C.CONTROL_HZ)
     res: dict = {"policies": {}}

@@ -114,6 +114,9 @@ class Args:
     """Length of the replayed episode, s."""
     ship: bool = False
     """Publish the trained TDNN, Kalman and lowpass to ``models/`` (with manifests)."""
+    export_runtime: bool = False
+    """Only derive ``models/force_tdnn_runtime.npz`` (the environments' contact perception,
+    :mod:`canny_twin.robot.perception`) from the shipped ``force_tdnn`` checkpoint, and exit."""
 
     def backend_spec(self) -> Backend:
         """The :class:`~canny_twin.backends.Backend` of ``backend``, ``workers``, ``address``."""
@@ -141,6 +144,7 @@ class Args:
             replay=self.replay,
             replay_seconds=self.replay_seconds,
             ship=self.ship,
+            export_runtime=self.export_runtime,
         )
 
 
@@ -320,6 +324,8 @@ def run(args: Args, write_replay=None) -> dict:
     :func:`canny_twin.replay.force.write_force_replay`: a study imports no replay); without it,
     no replay is written."""
     args = args.resolved()
+    if args.export_runtime:
+        return {"runtime_manifest": str(ship_runtime())}
     res: dict = {"quick": args.quick, "seed": args.seed, "scale": args.scale}
     data_dir, res["generation_s"], res["data_source"] = generate(args)
     print(f"suite in {data_dir} ({res['data_source']}): {res['generation_s']:.1f} s")
@@ -447,6 +453,7 @@ def ship(res: dict, checkpoint: Path, args: Args) -> None:
     shipped.publish(SHIPPED["nn"], checkpoint, kind="tdnn", **common,
                     description="TDNN force filter, n = 10 with the IMU (Sec. 3.4.2), "
                     f"{res['tdnn_train_s']:.0f} s training")  # fmt: skip
+    ship_runtime()
     with tempfile.TemporaryDirectory() as tmp:
         params = {
             SHIPPED["kalman"]: {k: res["kalman"][k] for k in ("model", "sigma_m", "sigma_w")},
@@ -461,6 +468,37 @@ def ship(res: dict, checkpoint: Path, args: Args) -> None:
             path.write_text(json.dumps(values, indent=2, sort_keys=True) + "\n")
             kind = name.removeprefix("force_")
             shipped.publish(name, path, kind=kind, description=descriptions[name], **common)
+
+
+RUNTIME_COMMAND = "python benchmarks/force_filters.py --export-runtime"
+
+
+def ship_runtime() -> Path:
+    """Publish the shipped TDNN's numpy runtime (``force_tdnn_runtime.npz``), the estimate the
+    environments perceive contact on: derived from the verified checkpoint, so its manifest
+    names that file's checksum and carries the training run's provenance and figures."""
+    import tempfile
+
+    from canny_twin.data import shipped
+    from canny_twin.learners.tdnn import export_runtime, load_checkpoint
+    from canny_twin.robot.perception import SHIPPED_RUNTIME
+
+    source = shipped.manifest(SHIPPED["nn"])
+    filt = load_checkpoint(shipped.verified_file(SHIPPED["nn"]))
+    trained_with = {k: source[k] for k in ("commit", "versions", "cpu") if k in source}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = export_runtime(filt, Path(tmp) / f"{SHIPPED_RUNTIME}.npz")
+        return shipped.publish(
+            SHIPPED_RUNTIME,
+            path,
+            kind="tdnn_runtime",
+            description=f"numpy runtime of {SHIPPED['nn']} (folded float32 weights, no torch): "
+            "the contact perception of every environment",
+            command=f"{RUNTIME_COMMAND} (after: {source['command']})",
+            data={"model": SHIPPED["nn"], "sha256": source["sha256"], "trained_on": source["data"]},
+            figures=source.get("figures", {}),
+            trained_with=trained_with,
+        )
 
 
 def _write_json(path: Path, res: dict) -> None:

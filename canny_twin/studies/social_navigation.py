@@ -251,14 +251,17 @@ TWIN_TARGET_MIN_DIST_ERROR_M = 0.1  # m, learned mean minimum passing distance e
 def twin_participant(job: tuple) -> object:
     """One simulated participant of the twin study (a shard): cycles 1 and 2 and their IRL in a
     hallway scene of its own (push runs do not depend on their order, so this is the result the
-    shared scene of a serial run gives)."""
+    shared scene of a serial run gives). The job: participant, the scene's first participant,
+    seed, learned paths, IRL iterations and, optionally, the force source (default ``"ft"``)."""
     from canny_twin.scenes import hallway, passing
     from canny_twin.studies import interaction as social
 
-    participant, first, seed, n_learned, max_iterations = job
+    participant, first, seed, n_learned, max_iterations, *rest = job
+    force_source = rest[0] if rest else "ft"  # the study's F/T path unless a job names one
     scene = passing.HallwayScene(hallway.layout(), [first])
     return social.run_participant(participant, seed=seed, scene=scene, n_learned=n_learned,
-                                  max_iterations=max_iterations)  # fmt: skip
+                                  max_iterations=max_iterations,
+                                  force_source=force_source)  # fmt: skip
 
 
 def run_twin(

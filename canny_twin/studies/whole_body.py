@@ -1,0 +1,304 @@
+"""Whole-body contact perception in the loop (issue 17): the robot's filtered forces against the
+raw reading, in the collision data of chapter 4 and the push following of chapter 5.
+
+    python benchmarks/whole_body.py                               # about 40 min on 2 CPU cores
+    python benchmarks/whole_body.py --quick                       # a few minutes
+    python benchmarks/whole_body.py --sections false_alarms push
+
+Every environment perceives contact through one function,
+:class:`canny_twin.robot.perception.ContactPerception`, on the shipped TDNN's external-force
+estimate by default (``raw``: the tared reading the thesis' chapter 4 thresholds). Sections
+(``--sections``), each a comparison of the two on the same seeds:
+
+* ``false_alarms``: the motion types of Sec. 4.4's driving (forward, turning, spinning, braking)
+  in the test rooms, logged once and perceived by both (:mod:`canny_twin.studies.false_alarms`):
+  false alarms per hour of contact-free driving, missed contacts and detection delay, pooled
+  over the motion types;
+* ``table4_1``: the collision dataset generated twice with the same seed, thresholding the raw
+  reading (the thesis) and the TDNN's estimate (``CollisionConfig.perception``), the twin's
+  examples (near misses, free patches at random headings), the dilated FCN trained on each with
+  the same recipe, and Table 4.1's precision, recall and AP on the test rooms; beside it how
+  many of each set's perceived collisions touched something;
+* ``push``: the twin study of chapter 5 (cycles 1 and 2 with pushes, IRL) with v_c = k F on the
+  TDNN's estimate (``force_source="tdnn"``) and on the F/T path the study uses (``"ft"``): the
+  learned passing distance's error, pushes, goals reached, the people's hand forces (p50, p95,
+  max) and the learned (c, A, w, k).
+
+Writes ``results/whole_body.json`` with the keys of issue 17 (``false_alarms_per_h.<raw|
+filtered>.<motion>``, ``missed_contacts_pct.<raw|filtered>``, ``detection_delay_ms.<raw|
+filtered>``, ``table4_1.<raw|filtered>.ap``, ``push.<ft|tdnn>.*``) and what is marked met or
+missed. The contact-type classifier and the moving people of issue 17 are not part of it yet.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from canny_twin.atomic import write_json
+from canny_twin.backends import Backend, run_shards
+from canny_twin.cli_args import add_backend_arguments, backend_from_args
+from canny_twin.provenance import REPO, provenance
+
+RESULTS = REPO / "results"
+SECTIONS = ("false_alarms", "table4_1", "push")
+MOTIONS = ("forward", "turning", "spinning", "braking")  # the issue's four
+PERCEPTIONS = {"raw": None, "filtered": "tdnn"}  # CollisionConfig.perception per name
+FORCE_SOURCES = ("ft", "tdnn")  # push following: the study's F/T path, the TDNN
+THESIS_PUSH_MAX_N = 50.0  # Sec. 3.5.1: pushes between 0 and about 50 N
+REAL_K = -0.87  # the real study's path-deviation weight k (Sec. 5.5.4)
+
+FULL = {"episodes": 24, "seconds": 10.0, "examples": 40_000, "epochs": 5, "participants": 13}
+QUICK = {"episodes": 6, "seconds": 5.0, "examples": 6_000, "epochs": 2, "participants": 3}
+
+
+# --- false alarms ---------------------------------------------------------------------------------
+
+
+def pooled(per_motion: dict, name: str) -> dict:
+    """Missed contacts (%) and mean detection delay (ms) of estimator ``name`` pooled over the
+    motion types, weighted by their contacts (pure: from false_alarms' per-policy rates)."""
+    contacts = sum(v[name]["contacts"] for v in per_motion.values())
+    missed = sum(
+        v[name]["missed_pct"] * v[name]["contacts"] / 100.0
+        for v in per_motion.values()
+        if v[name]["missed_pct"] is not None
+    )
+    delays = [  # (mean delay, detected contacts) per motion type
+        (v[name]["delay_s"], v[name]["contacts"] * (1.0 - v[name]["missed_pct"] / 100.0))
+        for v in per_motion.values()
+        if v[name]["delay_s"] is not None
+    ]
+    detected = sum(w for _, w in delays)
+    return {
+        "contacts": contacts,
+        "missed_contacts_pct": 100.0 * missed / contacts if contacts else None,
+        "detection_delay_ms": 1000.0 * sum(d * w for d, w in delays) / detected
+        if detected
+        else None,
+    }
+
+
+def false_alarm_section(episodes: int, seconds: float, seed: int, log=print) -> dict:
+    """Both perceptions on the same logs of the issue's four motion types."""
+    from canny_twin.learners.force_filters import Unfiltered
+    from canny_twin.studies import false_alarms as fa
+    from canny_twin.studies.force_filters import shipped_filters
+
+    filters = {"raw": Unfiltered(), "filtered": shipped_filters()["nn"]}
+    res = fa.measure(MOTIONS, episodes=episodes, seconds=seconds, seed=seed, log=log,
+                     filters=filters)  # fmt: skip
+    out: dict = {"episodes": episodes, "seconds": seconds, "policies": res["policies"]}
+    for name in filters:
+        for motion, per in res["policies"].items():
+            out[f"false_alarms_per_h.{name}.{motion}"] = per[name]["false_alarms_per_h"]
+        p = pooled(res["policies"], name)
+        out[f"missed_contacts_pct.{name}"] = p["missed_contacts_pct"]
+        out[f"detection_delay_ms.{name}"] = p["detection_delay_ms"]
+        out[f"contacts.{name}"] = p["contacts"]
+    return out
+
+
+# --- Table 4.1 ------------------------------------------------------------------------------------
+
+
+def table4_1_section(
+    examples: int, epochs: int, seed: int, data_root: Path, backend: Backend, log=print
+) -> dict:
+    """The twin-recipe dataset perceived both ways, a dilated FCN on each, Table 4.1 on the test
+    rooms (occupancy alone beside them)."""
+    from canny_twin.data.collision_data import NEAR_MISS, load_dataset
+    from canny_twin.learners import collision_fcn as fcn
+    from canny_twin.provenance import sha256
+    from canny_twin.scenes.rooms import split_seeds
+    from canny_twin.studies import collision_maps as cm
+
+    test_rooms = split_seeds("test")
+    maps = cm.split_maps("test")
+    gts = [maps[s][1] for s in test_rooms]
+    out: dict = {"examples": examples, "epochs": epochs, "recipe": "twin"}
+    for k, v in cm.scores_pr([maps[s][0] for s in test_rooms], gts).items():
+        out[f"occupancy.{k}"] = v
+    cfg = fcn.TrainConfig(epochs=epochs, seed=seed, free_heading="random")
+    for name, perception in PERCEPTIONS.items():
+        t0 = time.perf_counter()
+        data_dir = data_root / f"whole_body_{name}_{examples}"
+        path, manifest, gen_s, _ = cm.dataset(
+            data_dir, examples, seed, near_miss=NEAR_MISS, backend=backend, perception=perception,
+            log=lambda s: None,
+        )  # fmt: skip
+        data = load_dataset(path)
+        index = data.select(split_seeds("train") + split_seeds("val"))
+        tag = f"{sha256(path)[:12]}_s{seed}_random"
+        cache = data_dir / "models" / f"dilated_e{epochs}_{tag}.pt"
+        model, info = cm.train_model("dilated_fcn", data, index, cfg, cache=cache)
+        preds = [fcn.segment_fusions(model, maps[s][0], ("max",))["max"] for s in test_rooms]
+        scores = cm.scores_pr(preds, gts)
+        counts = manifest["counts"]
+        out[name] = {
+            **scores,
+            "generation_s": gen_s,
+            "train_s": info["wall_s"],
+            "positives": counts["positives"],
+            "positives_touching_pct": 100.0
+            * counts["positives_with_gt_contact"]
+            / max(counts["positives"], 1),
+            "data_sha256": manifest["sha256"],
+        }
+        log(
+            f"table 4.1 {name:8s}: AP {100 * scores['ap']:.1f} (occupancy "
+            f"{100 * out['occupancy.ap']:.1f}), {counts['positives']} perceived collisions, "
+            f"{out[name]['positives_touching_pct']:.1f} % touching "
+            f"({time.perf_counter() - t0:.0f} s)"
+        )
+    return out
+
+
+# --- push following -------------------------------------------------------------------------------
+
+
+def force_stats(forces: list[np.ndarray]) -> dict:
+    """p50, p95 and max of the hands' planar force magnitude over the samples in contact
+    (|F| > 0.5 N, the scene's contact test), N (pure)."""
+    f = np.concatenate([np.linalg.norm(np.reshape(x, (-1, 2)), axis=1) for x in forces])
+    f = f[f > 0.5]
+    if f.size == 0:
+        return {"p50": None, "p95": None, "max": None, "samples": 0}
+    return {
+        "p50": float(np.percentile(f, 50)),
+        "p95": float(np.percentile(f, 95)),
+        "max": float(f.max()),
+        "samples": int(f.size),
+    }
+
+
+def push_section(participants: int, seed: int, backend: Backend, log=print) -> dict:
+    """The chapter 5 twin study per force source, the same participants and seeds."""
+    from canny_twin.scenes import people as people_model
+    from canny_twin.studies.social_navigation import twin_participant
+
+    population = people_model.study_population()[:participants]
+    out: dict = {"participants": participants}
+    for source in FORCE_SOURCES:
+        t0 = time.perf_counter()
+        jobs = [(p, population[0], seed + k, 20, 500, source) for k, p in enumerate(population)]
+        done = dict(run_shards(twin_participant, jobs, backend))
+        results = [done[k] for k in range(len(jobs))]
+        errors = [r.learned_min_dist - r.participant.preferred_distance_m for r in results]
+        passes = [rec for r in results for rec in r.cycle1 + r.cycle2]
+        thetas = np.array([r.theta2 for r in results], dtype=float)
+        out[source] = {
+            "min_dist_error_m": float(np.mean(np.abs(errors))),
+            "min_dist_bias_m": float(np.mean(errors)),
+            "pushes_per_run": float(np.mean([rec.pushes for rec in passes])),
+            "reached": float(np.mean([rec.reached for rec in passes])),
+            "run_time_s": float(np.mean([rec.duration_s for rec in passes])),
+            "min_dist_m": float(np.mean([_min_dist(rec) for rec in passes])),
+            "push_force_n": force_stats([rec.force for rec in passes]),
+            "theta_mean": thetas.mean(axis=0).tolist(),
+            "wall_s": time.perf_counter() - t0,
+        }
+        v = out[source]
+        log(
+            f"push {source:4s}: learned distance error {v['min_dist_error_m']:.3f} m, "
+            f"{v['pushes_per_run']:.2f} pushes/run, reached {100 * v['reached']:.0f} %, hand force "
+            f"p95 {v['push_force_n']['p95']:.1f} N, k {v['theta_mean'][-1]:.2f}  "
+            f"({v['wall_s']:.0f} s)"
+        )
+    return out
+
+
+def _min_dist(rec) -> float:
+    return float(np.min(np.linalg.norm(rec.xy - rec.people_xy[0], axis=1)))
+
+
+# --- targets and figures --------------------------------------------------------------------------
+
+
+def targets(res: dict) -> dict[str, bool]:
+    """Met (True) or missed, for the sections that ran: fewer false alarms per hour filtered
+    than raw for each motion type that raises any; no more than 5 points more missed contacts;
+    the filtered perception's Table 4.1 AP within 2 points of the raw reading's or better (the
+    learned map does not lose by it); push following on the TDNN learns the passing distance as
+    well as the F/T path (error within 0.05 m); the hands' p95 within the thesis' 50 N; k < 0
+    within a factor of 2 of the real study's -0.87."""
+    met: dict[str, bool] = {}
+    fa = res.get("false_alarms")
+    if fa:
+        for motion in MOTIONS:
+            raw = fa.get(f"false_alarms_per_h.raw.{motion}")
+            if raw:
+                filtered = fa[f"false_alarms_per_h.filtered.{motion}"]
+                met[f"fewer_false_alarms.{motion}"] = filtered < raw
+        raw_m, filt_m = fa.get("missed_contacts_pct.raw"), fa.get("missed_contacts_pct.filtered")
+        if raw_m is not None and filt_m is not None:
+            met["missed_contacts_within_5_points"] = filt_m <= raw_m + 5.0
+    tb = res.get("table4_1")
+    if tb:
+        met["table4_1_filtered_ap_not_worse"] = tb["filtered"]["ap"] >= tb["raw"]["ap"] - 0.02
+    push = res.get("push")
+    if push:
+        met["push_tdnn_distance_error_within_5cm"] = (
+            push["tdnn"]["min_dist_error_m"] <= push["ft"]["min_dist_error_m"] + 0.05
+        )
+        for source in FORCE_SOURCES:
+            p95 = push[source]["push_force_n"]["p95"]
+            met[f"push_force_p95_le_50.{source}"] = p95 is not None and p95 <= THESIS_PUSH_MAX_N
+            k = push[source]["theta_mean"][-1]
+            met[f"k_negative_within_2x.{source}"] = REAL_K * 2 <= k <= REAL_K / 2
+    return met
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="small sizes (a few minutes)")
+    parser.add_argument("--sections", nargs="+", choices=SECTIONS, default=list(SECTIONS))
+    parser.add_argument("--episodes", type=int, default=None, help="episodes per motion type")
+    parser.add_argument("--seconds", type=float, default=None, help="length of an episode, s")
+    parser.add_argument("--examples", type=int, default=None, help="collision examples per set")
+    parser.add_argument("--epochs", type=int, default=None, help="dilated FCN epochs")
+    parser.add_argument("--participants", type=int, default=None, help="of the 13 (push)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--data", type=Path, default=REPO / "runs" / "collision_data")
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    add_backend_arguments(parser)
+    args = parser.parse_args(argv)
+    budgets = dict(QUICK if args.quick else FULL)
+    for key in budgets:
+        if getattr(args, key) is not None:
+            budgets[key] = getattr(args, key)
+    if budgets["episodes"] < 1 or budgets["seconds"] <= 0 or budgets["examples"] < 100:
+        parser.error("--episodes >= 1, --seconds > 0, --examples >= 100")
+    if budgets["epochs"] < 1 or not 1 <= budgets["participants"] <= 13:
+        parser.error("--epochs >= 1, 1 <= --participants <= 13")
+    backend = backend_from_args(parser, args)
+    start = time.perf_counter()
+    res: dict = {"quick": args.quick, "budgets": budgets, "seed": args.seed, "stages": {}}
+    for section in args.sections:
+        t0 = time.perf_counter()
+        if section == "false_alarms":
+            res[section] = false_alarm_section(budgets["episodes"], budgets["seconds"], args.seed)
+        elif section == "table4_1":
+            res[section] = table4_1_section(
+                budgets["examples"], budgets["epochs"], args.seed, args.data, backend
+            )
+        else:
+            res[section] = push_section(budgets["participants"], args.seed, backend)
+        res["stages"][section] = {"wall_s": time.perf_counter() - t0}
+        print(f"[{section}] done in {res['stages'][section]['wall_s']:.0f} s", flush=True)
+    res["targets"] = targets(res)
+    res["targets_met"] = sum(res["targets"].values())
+    res["targets_total"] = len(res["targets"])
+    res["wall_s"] = time.perf_counter() - start
+    res["provenance"] = provenance()
+    args.out.mkdir(parents=True, exist_ok=True)
+    name = "whole_body_quick.json" if args.quick else "whole_body.json"
+    write_json(args.out / name, res)
+    for key, ok in res["targets"].items():
+        print(f"  {key}: {'met' if ok else 'MISSED'}")
+    print(f"{res['targets_met']} of {res['targets_total']} targets met; wrote {args.out / name} "
+          f"({res['wall_s']:.0f} s)")  # fmt: skip
+    return res

@@ -1,0 +1,115 @@
+"""Contact perception in the loop (issue 17 item 1): the collision generator on the TDNN's
+estimate, push following on it, and the whole-body benchmark's pure figures."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from canny_twin.data.collision_data import CollisionConfig, drive_room
+from canny_twin.scenes.navigation import ForceFeedback
+from canny_twin.scenes.rooms import generate_room
+from canny_twin.studies import whole_body as wb
+
+
+def test_the_thesis_recipe_keeps_its_stored_configuration() -> None:
+    """``perception`` off is absent from the stored configuration, so the thesis' datasets keep
+    their bytes (and the checksums trained models are cached under)."""
+    assert "perception" not in json.loads(CollisionConfig().to_json())
+    assert json.loads(CollisionConfig(perception="tdnn").to_json())["perception"] == "tdnn"
+    with pytest.raises(ValueError, match="perception must be one of"):
+        CollisionConfig(perception="nn")
+
+
+def test_the_generator_perceives_on_the_tdnn_the_same_way_twice() -> None:
+    room = generate_room(0)
+    cfg = CollisionConfig(perception="tdnn")
+    a = drive_room(room, cfg, 120, seed=3)
+    b = drive_room(room, cfg, 120, seed=3)
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    raw = drive_room(room, dataclasses.replace(cfg, perception=None), 120, seed=3)
+    assert a["label"].sum() >= 1 and raw["label"].sum() >= 1
+    # driving forward at 0.4 m/s the two perceive the same runs' collisions, but the positives'
+    # impact points come from different estimates
+    assert not np.array_equal(a["pose"], raw["pose"])
+
+
+def _feedback_forces(source: str) -> np.ndarray:
+    """|F| (N) push following reacts to while the base starts (0.3 m/s) and stops, untouched."""
+    from canny_twin.robot.twin import CannyTwin
+
+    twin = CannyTwin(floor="vinyl", seed=2)
+    twin.reset()
+    feedback = ForceFeedback(source=source)
+    feedback.reset(twin)
+    out = []
+    for k in range(150):
+        twin.step(np.array([0.3, 0.0, 0.0]) if k < 100 else np.zeros(3))
+        out.append(float(np.linalg.norm(feedback.force(twin, np.zeros(3)))))
+    return np.array(out)
+
+
+def test_push_following_on_the_tdnn_feels_less_of_its_own_motion_than_the_ft_path() -> None:
+    """Nothing touches the robot: every newton is a velocity command (v_c = k F) the base gives
+    itself. The F/T path (inertia compensated from the IMU, low-pass, 3 N dead band) passes
+    the rocking after the start and the stop; the TDNN only a one-sample transient."""
+    tdnn, ft = _feedback_forces("tdnn"), _feedback_forces("ft")
+    assert tdnn.max() < 5.0 and tdnn.mean() < 0.2
+    assert tdnn.mean() < ft.mean() / 4 and (tdnn > 2.0).sum() < (ft > 2.0).sum() / 4
+    with pytest.raises(ValueError, match="force source must be one of"):
+        ForceFeedback(source="nn")
+
+
+def test_pooled_weights_the_motion_types_by_their_contacts() -> None:
+    per = {
+        "forward": {"x": {"contacts": 10, "missed_pct": 10.0, "delay_s": 0.02}},
+        "turning": {"x": {"contacts": 30, "missed_pct": 0.0, "delay_s": 0.04}},
+        "spinning": {"x": {"contacts": 0, "missed_pct": None, "delay_s": None}},
+    }
+    p = wb.pooled(per, "x")
+    assert p["contacts"] == 40
+    assert p["missed_contacts_pct"] == pytest.approx(2.5)
+    assert p["detection_delay_ms"] == pytest.approx(1000 * (0.02 * 9 + 0.04 * 30) / 39)
+
+
+def test_force_stats_count_only_samples_in_contact() -> None:
+    forces = [np.array([[0.0, 0.0], [3.0, 4.0], [0.1, 0.1]]), np.array([[30.0, 40.0]])]
+    s = wb.force_stats(forces)
+    assert s["samples"] == 2 and s["max"] == 50.0 and s["p50"] == pytest.approx(27.5)
+    assert wb.force_stats([np.zeros((3, 2))])["p95"] is None
+
+
+def test_targets_mark_what_the_sections_measured() -> None:
+    res = {
+        "false_alarms": {
+            "false_alarms_per_h.raw.spinning": 100.0,
+            "false_alarms_per_h.filtered.spinning": 0.0,
+            "false_alarms_per_h.raw.forward": 0.0,
+            "false_alarms_per_h.filtered.forward": 3.0,
+            "missed_contacts_pct.raw": 2.0,
+            "missed_contacts_pct.filtered": 8.0,
+        },
+        "push": {
+            "ft": {
+                "min_dist_error_m": 0.08,
+                "push_force_n": {"p95": 53.0},
+                "theta_mean": [0, 0, 0, 0.0],
+            },
+            "tdnn": {
+                "min_dist_error_m": 0.1,
+                "push_force_n": {"p95": 40.0},
+                "theta_mean": [0, 0, 0, -1.2],
+            },
+        },
+    }
+    met = wb.targets(res)
+    assert met["fewer_false_alarms.spinning"] and "fewer_false_alarms.forward" not in met
+    assert not met["missed_contacts_within_5_points"]
+    assert met["push_tdnn_distance_error_within_5cm"]
+    assert not met["push_force_p95_le_50.ft"] and met["push_force_p95_le_50.tdnn"]
+    assert not met["k_negative_within_2x.ft"] and met["k_negative_within_2x.tdnn"]
+    assert "table4_1_filtered_ap_not_worse" not in met
