@@ -75,13 +75,21 @@ def _generate_collision(argv: list[str]) -> int | None:
     return collision_data.main(argv)
 
 
+def _generate_contact_types(argv: list[str]) -> int | None:
+    from canny_twin.data import contact_types
+
+    return contact_types.main(argv)
+
+
 GENERATORS = {  # dataset kind -> its generator's main(argv), imported when called
     "force": _generate_force,
     "collision": _generate_collision,
+    "contact-types": _generate_contact_types,
 }
 GENERATOR_HELP = {
     "force": "the force datasets of thesis Table 3.1 (HDF5 + JSON manifest per set)",
     "collision": "collision examples and maps of Sec. 4.4.1 in furnished rooms (HDF5 + manifest)",
+    "contact-types": "labelled contact events: collision, push, lean, nothing (HDF5 + manifest)",
 }
 
 

@@ -40,6 +40,7 @@ from canny_twin.scenes.rooms import split_seeds
 from canny_twin.studies import collision_maps
 
 EXAMPLES = 200_000
+ARCHS = ("dilated_fcn", "lenet")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -54,6 +55,14 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--no-baselines", action="store_true", help="skip the thesis-sized LeNet rows"
+    )
+    parser.add_argument(
+        "--only",
+        choices=ARCHS,
+        default=None,
+        help="train (or load from the cache) and evaluate one network only; results then go "
+        "to collision_full[_variant]_<arch>.json, and without the dilated FCN there is no "
+        "navigation check",
     )
     parser.add_argument(
         "--near-miss",
@@ -76,7 +85,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def _segment_test_rooms(model, lenet) -> tuple[dict, list, list]:
     """Each method's maps of the test rooms, their ground truths and (seed, occupancy, grid)."""
-    names = ["occupancy", "dilated_fcn", "mean_fusion"]
+    names = ["occupancy"] + ([] if model is None else ["dilated_fcn", "mean_fusion"])
     names += [] if lenet is None else ["lenet_patch", "fcn_upsample"]
     preds: dict[str, list[np.ndarray]] = {name: [] for name in names}
     gts, maps = [], []
@@ -84,9 +93,10 @@ def _segment_test_rooms(model, lenet) -> tuple[dict, list, list]:
         maps.append((seed, occ, grid))
         gts.append(gt)
         preds["occupancy"].append(occ)
-        fused = fcn.segment_fusions(model, occ, ("max", "mean"))
-        preds["dilated_fcn"].append(fused["max"])
-        preds["mean_fusion"].append(fused["mean"])
+        if model is not None:
+            fused = fcn.segment_fusions(model, occ, ("max", "mean"))
+            preds["dilated_fcn"].append(fused["max"])
+            preds["mean_fusion"].append(fused["mean"])
         if lenet is not None:
             preds["lenet_patch"].append(fcn.segment_patchwise(lenet, occ))
             preds["fcn_upsample"].append(fcn.segment_upsampled(lenet, occ))
@@ -123,20 +133,24 @@ def main(argv: list[str] | None = None) -> dict:
     # the dilated FCN and the LeNet are two shards: in parallel on one thread each, or one
     # after the other on --threads threads with a single worker
     archs = ["dilated_fcn"] + ([] if args.no_baselines else ["lenet"])
+    if args.only is not None:
+        archs = [args.only]
     parallel = backend.kind == "ray" or (backend.workers > 1 and len(archs) > 1)
     jobs = [
         (arch, data, index, cfg, data_dir / "models" / f"{arch}_e10_{tag}.pt",
          1 if parallel else args.threads)
         for arch in archs
     ]  # fmt: skip
-    trained = dict(run_shards(collision_maps.train_network, jobs, backend, fresh=True))
-    model, info = trained[0]
-    res["train_s"] = info["wall_s"]
-    res["train_examples_per_s"] = info["examples_per_s"]
+    done = dict(run_shards(collision_maps.train_network, jobs, backend, fresh=True))
+    nets = {arch: done[i] for i, arch in enumerate(archs)}
     res["epochs"] = cfg.epochs
-    lenet = None
-    if not args.no_baselines:
-        lenet, info = trained[1]
+    model = lenet = None
+    if "dilated_fcn" in nets:
+        model, info = nets["dilated_fcn"]
+        res["train_s"] = info["wall_s"]
+        res["train_examples_per_s"] = info["examples_per_s"]
+    if "lenet" in nets:
+        lenet, info = nets["lenet"]
         res["train_s.lenet"] = info["wall_s"]
 
     preds, gts, maps = _segment_test_rooms(model, lenet)
@@ -144,24 +158,24 @@ def main(argv: list[str] | None = None) -> dict:
         for k, v in collision_maps.scores_pr(p, gts).items():
             res[f"{k}.{name}"] = v
 
-    res.update(
-        collision_maps.navigation_figures(
-            maps, preds["dilated_fcn"], args.nav_pairs, np.random.default_rng(0)
+    if model is not None:
+        res.update(
+            collision_maps.navigation_figures(
+                maps, preds["dilated_fcn"], args.nav_pairs, np.random.default_rng(0)
+            )
         )
-    )
-    res["targets"] = collision_maps.map_targets(res)
+        res["targets"] = collision_maps.map_targets(res)
+    else:
+        res["targets"] = {}
     res["provenance"] = provenance()
     args.out.mkdir(parents=True, exist_ok=True)
-    out = args.out / (
-        f"collision_full_{variant}.json" if variant else "collision_full_dilated.json"
-    )
+    stem = f"collision_full_{variant}" if variant else "collision_full_dilated"
+    out = args.out / (f"{stem}.json" if args.only is None else f"{stem}_{args.only}.json")
     write_json(out, res)
     _print_table(res, preds)
     if args.ship:
         recipe = "twin" if variant else "thesis"
-        trained = {"dilated_fcn": data_dir / "models" / f"dilated_fcn_e10_{tag}.pt"}
-        if lenet is not None:
-            trained["lenet"] = data_dir / "models" / f"lenet_e10_{tag}.pt"
+        trained = {arch: data_dir / "models" / f"{arch}_e10_{tag}.pt" for arch in nets}
         ship(res, manifest, trained, recipe, command="python benchmarks/collision_full_dilated.py "
              + " ".join(argv if argv is not None else sys.argv[1:]))  # fmt: skip
     return res
@@ -186,12 +200,14 @@ def _print_table(res: dict, preds: dict) -> None:
             f"{label:24s} {100 * res[f'precision.{name}']:7.2f} {100 * res[f'recall.{name}']:7.2f}"
             f" {100 * res[f'ap.{name}']:7.2f}   {thesis}"
         )
-    print(
-        f"navigation collisions per 100 paths: occupancy "
-        f"{res['nav_collisions_per_100.occupancy']:.1f}, learned "
-        f"{res['nav_collisions_per_100.learned']:.1f} ({res['nav_paths']} paths each)"
-    )
-    print(f"training {res['train_s']:.0f} s; targets {res['targets']}")
+    if "nav_paths" in res:
+        print(
+            f"navigation collisions per 100 paths: occupancy "
+            f"{res['nav_collisions_per_100.occupancy']:.1f}, learned "
+            f"{res['nav_collisions_per_100.learned']:.1f} ({res['nav_paths']} paths each)"
+        )
+    took = ", ".join(f"{k} {v:.0f} s" for k, v in res.items() if k.startswith("train_s"))
+    print(f"training {took}; targets {res['targets']}")
 
 
 def ship(res: dict, manifest: dict, trained: dict[str, Path], recipe: str, command: str) -> None:

@@ -3,7 +3,7 @@ filters (issue 14 item 6), and how often each motion type tips the robot.
 
     python benchmarks/false_alarms.py [--episodes 24] [--seconds 10] [--rooms 3]
 
-Every motion type of :mod:`canny_twin.studies.drive_policies` drives ``CannyCollision-v0`` in the
+Every motion type of :mod:`canny_twin.envs.drive_policies` drives ``CannyCollision-v0`` in the
 test rooms from random free poses for ``--seconds`` (or until the robot tips). The F/T and IMU
 readings and the ground-truth contact are logged at 50 Hz with the perception threshold out of
 the way; each estimator then runs causally over every log (``filter_sequence`` from the episode's
@@ -40,7 +40,7 @@ from canny_twin.atomic import write_json
 from canny_twin.provenance import REPO, provenance
 from canny_twin.robot import constants as C
 from canny_twin.scenes.rooms import FORCE_THRESHOLD, split_seeds
-from canny_twin.studies.drive_policies import POLICIES, make_policy
+from canny_twin.envs.drive_policies import POLICIES, make_policy
 
 RESULTS = REPO / "results"
 MOTIONS = tuple(p for p in POLICIES if p != "huge")  # "huge" is the corners clipped: soak only

@@ -2,7 +2,7 @@
 
     python benchmarks/soak.py [--steps 1000000] [--workers 2] [--backend local|ray]
 
-Each registered id runs each soak policy of :mod:`canny_twin.studies.drive_policies` (uniform,
+Each registered id runs each soak policy of :mod:`canny_twin.envs.drive_policies` (uniform,
 corners, sign-flip, spinning, huge: actions up to 1e6, which the env clips) for an equal share
 of ``--steps``, in shards of ``--shard`` steps spread over worker processes; episodes run to their
 end (termination or the registration's TimeLimit) and reset from a seed drawn per shard. Counted
@@ -55,7 +55,7 @@ def run_shard(env_id: str, policy: str, steps: int, seed: int) -> dict:
     import gymnasium as gym
 
     import canny_twin  # noqa: F401  (registers the ids)
-    from canny_twin.studies.drive_policies import make_policy
+    from canny_twin.envs.drive_policies import make_policy
 
     rng = np.random.default_rng(seed)
     kwargs = {"room": int(rng.integers(34))} if env_id == "CannyCollision-v0" else {}

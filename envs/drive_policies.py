@@ -1,5 +1,5 @@
-"""Scripted drivers of the twist action: the motion types the false-alarm study and the soak test
-drive every environment with.
+"""Scripted drivers of the twist action: the motion types the false-alarm study, the soak test and
+the contact-type generator drive every environment with.
 
 A policy is made per episode, ``make_policy(name, high, rng)``, and called with the step index:
 ``policy(k) -> (3,) float64`` action (vx, vy, omega). ``high`` is the action box' upper bound
