@@ -583,6 +583,72 @@ def stage_push(args: argparse.Namespace, log: Progress) -> StageResult:
     return out
 
 
+CONTACT_EPISODES_PER_KIND = 6  # of the full run's test episodes: about 125 fresh events
+
+
+def stage_contact(args: argparse.Namespace, log: Progress) -> StageResult:
+    """Beyond the thesis (issue 17): contact perception on the TDNN against the raw reading, and
+    the shipped contact-type classifier on fresh test events (unseen rooms and presses)."""
+    from canny_twin.backends import Backend
+    from canny_twin.data.shipped import ShippedModelError
+    from canny_twin.studies import contact_types, whole_body
+
+    out = StageResult()
+    options = _backend(args)
+    backend = Backend(options["backend"], options["workers"], options["address"])
+    if args.full:  # retrain: the full run's dataset, network and test split
+        log("contact: the full contact-type run (dataset, network, baseline)")
+        run = contact_types.run(episodes=contact_types.FULL_EPISODES, seed=0,
+                                data_dir=args.out / "contact_types", out=_results(args),
+                                backend=backend, quick=False,
+                                log=lambda s: log(f"contact: {s}"))  # fmt: skip
+        res = {**run["net"], "events": sum(run["counts"]["test"].values())}
+        basis = f"full run, {res['events']} test events"
+    else:
+        try:
+            res = contact_types.evaluate_shipped(CONTACT_EPISODES_PER_KIND, backend=backend,
+                                                 log=lambda s: log(f"contact: {s}"))  # fmt: skip
+        except ShippedModelError as err:
+            res = None
+            missing = f"not evaluated: {err}"
+        basis = f"shipped model on {res['events']} fresh test events" if res else SHIPPED
+    mixups = None if res is None else [res["push_as_collision_pct"], res["collision_as_push_pct"]]
+    out.findings += [
+        Finding("contact.types_accuracy_ge_0.9",
+                "contact types (collision, push, lean, nothing), accuracy on unseen rooms and "
+                "presses", f"{res['accuracy']:.3f}" if res else missing,
+                "proposed in Ch. 6, no figure", ">= 0.9",
+                None if res is None else res["accuracy"] >= 0.9, basis,
+                None if res is None else res["accuracy"]),
+        Finding("contact.push_collision_confused_le_5pct",
+                "pushes taken for collisions / collisions for pushes",
+                " / ".join(f"{v:.1f} %" for v in mixups) if res else missing,
+                "", "<= 5 % each",
+                None if res is None else all(v is not None and v <= 5.0 for v in mixups), basis),
+    ]  # fmt: skip
+    quick = {"episodes": 6, "seconds": 5.0}
+    log("contact: false alarms of the raw reading and the TDNN perception (quick: "
+        f"{quick['episodes']} episodes of {quick['seconds']:.0f} s per motion type)")  # fmt: skip
+    fa = whole_body.false_alarm_section(quick["episodes"], quick["seconds"], seed=0,
+                                        log=lambda s: None)  # fmt: skip
+    basis_fa = (f"quick run, {quick['episodes']} episodes of {quick['seconds']:.0f} s per motion "
+                "in 3 test rooms")  # fmt: skip
+    for motion in ("spinning", "braking"):
+        raw, filt = (
+            fa[f"false_alarms_per_h.raw.{motion}"],
+            fa[f"false_alarms_per_h.filtered.{motion}"],
+        )
+        out.findings.append(Finding(
+            f"contact.fewer_false_alarms_{motion}",
+            f"collisions perceived with nothing touched, {motion}: raw reading -> TDNN, per h",
+            f"{num(raw)} -> {num(filt)}", "raw reading (Sec. 4.4.1)", "fewer with the TDNN",
+            filt < raw if raw > 0 else None, basis_fa, filt))  # fmt: skip
+    out.rows.append(("missed contacts, raw / TDNN perception (quick)",
+                     f"{num(fa['missed_contacts_pct.raw'])} / "
+                     f"{num(fa['missed_contacts_pct.filtered'])} %", ""))  # fmt: skip
+    return out
+
+
 def _results(args: argparse.Namespace) -> Path:
     """Where a run of the main job writes its benchmark files: inside its own output folder, so
     a quick reproduction never overwrites the committed ``results/`` of the full runs."""
@@ -599,6 +665,7 @@ STAGES: dict[str, Callable[[argparse.Namespace, Progress], StageResult]] = {
     "collision": stage_collision,
     "irl_real": stage_irl_real,
     "push": stage_push,
+    "contact": stage_contact,
 }
 
 

@@ -53,6 +53,10 @@ def test_every_shipped_model_loads(name):
         checkpoint = load_checkpoint(shipped.verified_file(source["model"])).runtime
         for key, value in checkpoint.arrays().items():
             np.testing.assert_array_equal(runtime.arrays()[key], value, err_msg=key)
+    elif kind == "contact_types":
+        from canny_twin.learners.contact_types import load_checkpoint
+
+        assert sum(p.numel() for p in load_checkpoint(path).parameters()) > 0
     elif kind == "collision_fcn":
         from canny_twin.learners.collision_fcn import load_checkpoint
 

@@ -135,6 +135,7 @@ def run(*, episodes: int, seed: int, data_dir: Path, out: Path, backend, quick: 
         log(f"{name:8s}: accuracy {r['accuracy']:.3f}, push as collision "
             f"{_pct(r['push_as_collision_pct'])}, collision as push "
             f"{_pct(r['collision_as_push_pct'])}")  # fmt: skip
+    res["checkpoint"] = str(folder / "contact_type_net.pt")
     res["contact_types.accuracy"] = res["net"]["accuracy"]
     res["contact_types.confusion"] = res["net"]["confusion"]
     res["targets"] = targets(res)
@@ -151,6 +152,68 @@ def run(*, episodes: int, seed: int, data_dir: Path, out: Path, backend, quick: 
     return res
 
 
+SHIPPED = "contact_type_net"
+"""Name of the shipped network in ``models/`` (the full run's, ``--ship``)."""
+SHIP_COMMAND = "python benchmarks/contact_types.py --ship"
+
+
+def ship(res: dict) -> Path:
+    """Publish the run's network to ``models/`` with its dataset checksum and test figures."""
+    from canny_twin.data import shipped
+
+    figures: dict = {}
+    for name in ("net", "boosting"):
+        for key in ("accuracy", "push_as_collision_pct", "collision_as_push_pct", "confusion"):
+            figures[f"{name}.{key}"] = res[name][key]
+    figures["targets"] = res["targets"]
+    return shipped.publish(
+        SHIPPED,
+        Path(res["checkpoint"]),
+        kind="contact_types",
+        description="contact-type classifier (1-D conv over the 1 s perception window): "
+        f"collision, push, lean, nothing; {sum(res['counts']['train'].values())} training events",
+        command=SHIP_COMMAND,
+        data={
+            "sha256": res["data_sha256"],
+            "episodes": res["episodes"],
+            "seed": res["seed"],
+            "counts": res["counts"],
+        },  # fmt: skip
+        figures=figures,
+        trained_with=res["provenance"],
+    )
+
+
+def evaluate_shipped(episodes_per_kind: int = 3, *, backend=None, log=print) -> dict:
+    """The shipped network on freshly generated test events: the first ``episodes_per_kind``
+    test episodes of each kind of the full run (its seeds, rooms and presses; collision and
+    lean episodes scaled as there), so the figures are comparable with its test split's."""
+    from canny_twin.backends import run_shards
+    from canny_twin.data import shipped
+
+    t0 = time.perf_counter()
+    info = shipped.manifest(SHIPPED)
+    full = data.ContactTypesConfig(episodes=int(info["data"]["episodes"]))
+    seed = int(info["data"]["seed"])
+    taken: dict[str, int] = {}
+    todo = []
+    for job in data.jobs(full, seed):
+        kind, split = job[0], job[1]
+        limit = episodes_per_kind * data.EPISODES_PER[kind]
+        if split == "test" and taken.get(kind, 0) < limit:
+            taken[kind] = taken.get(kind, 0) + 1
+            todo.append(job)
+    parts = dict(run_shards(data.run_episode, todo, backend))
+    windows = np.concatenate([parts[i]["windows"] for i in range(len(todo))])
+    labels = np.concatenate([parts[i]["label"] for i in range(len(todo))])
+    net = ct.load_checkpoint(shipped.verified_file(SHIPPED))
+    res = {**scores(labels, net.predict(windows)), "events": int(len(labels)),
+           "episodes": len(todo), "wall_s": time.perf_counter() - t0}  # fmt: skip
+    log(f"shipped contact-type net on {len(labels)} fresh test events: accuracy "
+        f"{res['accuracy']:.3f} ({res['wall_s']:.0f} s)")  # fmt: skip
+    return res
+
+
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help=f"{QUICK_EPISODES} episodes per kind")
@@ -159,6 +222,9 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--data", type=Path, default=REPO / "runs" / "contact_types")
     parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument(
+        "--ship", action="store_true", help=f"publish the network to models/{SHIPPED}.pt"
+    )
     add_backend_arguments(parser)
     args = parser.parse_args(argv)
     episodes = args.episodes or (QUICK_EPISODES if args.quick else FULL_EPISODES)
@@ -169,4 +235,6 @@ def main(argv: list[str] | None = None) -> dict:
     for key, ok in res["targets"].items():
         print(f"  {key}: {'met' if ok else 'MISSED'}")
     print(f"wrote {args.out} ({res['wall_s']:.0f} s)")
+    if args.ship:
+        print(f"shipped {ship(res)}")
     return res
