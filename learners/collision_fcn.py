@@ -227,11 +227,19 @@ def train(
     config: TrainConfig,
     *,
     log: Callable[[str], None] | None = None,
+    resume: str | Path | None = None,
 ) -> dict[str, float]:
     """Train ``model`` on ``n_examples`` examples; ``patches_of(indices)`` returns their patches
-    (len, n, n) float32 and labels (len,) int (patches are cut on the fly from the maps).
+    (len, n, n) float32 and labels (len,) int (patches are cut on the fly from the maps; a
+    source that draws at random exposes its generator as ``patches_of.rng``).
 
-    Returns figures of the run (final loss, wall seconds, examples per second).
+    ``resume``: a file the state is saved to after every epoch (weights, optimizer, schedule,
+    the epoch order's and the source's generators); a run that finds one written for the same
+    examples and config continues after its last epoch, with the same result as a run that was
+    never interrupted. The caller removes it once the final model is saved.
+
+    Returns figures of the run (final loss, wall seconds, examples per second; a resumed run's
+    wall time includes the epochs before the interruption).
     """
     if n_examples < 1:
         raise ValueError("no training examples")
@@ -243,10 +251,25 @@ def train(
     optim = torch.optim.SGD(model.parameters(), lr=config.lr, foreach=False)
     sched = torch.optim.lr_scheduler.StepLR(optim, step_size=1, gamma=0.5)
     weight = torch.tensor([1.0, config.collision_weight])
-    start = time.perf_counter()
+    source_rng = getattr(patches_of, "rng", None)
+    key = {"n_examples": int(n_examples), "config": repr(config), "arch": str(model.arch)}
+    first, before = 0, 0.0
+    if resume is not None:
+        state = _read_resume(Path(resume), key, log)
+        if state is not None:
+            model.load_state_dict(state["model"])
+            optim.load_state_dict(state["optim"])
+            sched.load_state_dict(state["sched"])
+            rng.bit_generator.state = state["rng"]
+            if source_rng is not None and state["source_rng"] is not None:
+                source_rng.bit_generator.state = state["source_rng"]
+            first, before = int(state["epoch"]), float(state["wall_s"])
+            if log is not None:
+                log(f"resumed after epoch {first}/{config.epochs} from {Path(resume).name}")
+    start = time.perf_counter() - before
     loss_sum, seen = 0.0, 0
     model.train()
-    for epoch in range(config.epochs):
+    for epoch in range(first, config.epochs):
         order = rng.permutation(n_examples)
         loss_sum, seen = 0.0, 0
         for lo in range(0, n_examples, config.batch):
@@ -266,8 +289,18 @@ def train(
             loss_sum += value * len(idx)
             seen += len(idx)
         sched.step()
+        if resume is not None:
+            _write_resume(Path(resume), {
+                **key, "epoch": epoch + 1, "wall_s": time.perf_counter() - start,
+                "model": model.state_dict(), "optim": optim.state_dict(),
+                "sched": sched.state_dict(), "rng": rng.bit_generator.state,
+                "source_rng": None if source_rng is None else source_rng.bit_generator.state,
+                "loss_sum": loss_sum, "seen": seen,
+            })  # fmt: skip
         if log is not None:
             log(f"epoch {epoch + 1}/{config.epochs}: loss {loss_sum / seen:.4f}")
+    if seen == 0 and first > 0:  # resumed after the last epoch: its loss is the saved one
+        loss_sum, seen = float(state["loss_sum"]), int(state["seen"])
     wall = time.perf_counter() - start
     model.eval()
     return {
@@ -275,6 +308,28 @@ def train(
         "wall_s": wall,
         "examples_per_s": config.epochs * n_examples / wall,
     }
+
+
+def _write_resume(path: Path, state: dict) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(state, tmp)
+    tmp.replace(path)
+
+
+def _read_resume(path: Path, key: dict, log) -> dict | None:
+    """The saved state if ``path`` holds one of this run (same examples, config and network);
+    None (and a log line saying why) for a missing, foreign or damaged file."""
+    if not path.is_file():
+        return None
+    try:
+        state = torch.load(path, weights_only=True, map_location="cpu")
+        if any(state.get(k) != v for k, v in key.items()):
+            raise ValueError("it was written for other examples, config or network")
+        return state
+    except Exception as err:  # torch's unpickler raises many kinds: a bad file is not resumed
+        if log is not None:
+            log(f"not resuming from {path.name} ({err}); training from the start")
+        return None
 
 
 # --- checkpoints -------------------------------------------------------------------------------

@@ -122,6 +122,51 @@ def test_training_repeats_with_the_seed() -> None:
     assert all(torch.equal(a, b) for a, b in zip(runs[0][1], runs[1][1], strict=True))
 
 
+def test_an_interrupted_training_resumes_to_the_same_model(tmp_path: Path) -> None:
+    """Killed after epoch 2 of 3 and started again on its resume file, a training ends with the
+    weights and loss of a run that was never interrupted, random patch draws included."""
+    labels = np.random.default_rng(1).integers(0, 2, 48)
+
+    def make_source():
+        rng = np.random.default_rng(7)
+
+        def source(i: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            patches = rng.normal(0.0, 0.1, (len(i), 16, 16)).astype(np.float32)
+            patches[labels[i] == 1, 8, 8] += 1.0
+            return patches, labels[i]
+
+        source.rng = rng
+        return source
+
+    cfg = fcn.TrainConfig(epochs=3, lr=0.1, seed=0, batch=16)
+    whole = fcn.DilatedFCN(16)
+    info = fcn.train(whole, make_source(), 48, cfg)
+
+    class Killed(Exception):
+        pass
+
+    def kill_after_two(line: str) -> None:
+        if line.startswith("epoch 2/"):
+            raise Killed
+
+    resume = tmp_path / "run.resume.pt"
+    with pytest.raises(Killed):
+        fcn.train(fcn.DilatedFCN(16), make_source(), 48, cfg, log=kill_after_two, resume=resume)
+    lines: list[str] = []
+    again = fcn.DilatedFCN(16)
+    info2 = fcn.train(again, make_source(), 48, cfg, log=lines.append, resume=resume)
+    assert lines[0].startswith("resumed after epoch 2/3") and len(lines) == 2
+    assert info2["loss"] == info["loss"]
+    assert all(
+        torch.equal(a, b) for a, b in zip(whole.parameters(), again.parameters(), strict=True)
+    )
+    # a resume file of another configuration is not used
+    other = fcn.TrainConfig(epochs=3, lr=0.05, seed=0, batch=16)
+    lines.clear()
+    fcn.train(fcn.DilatedFCN(16), make_source(), 48, other, log=lines.append, resume=resume)
+    assert lines[0].startswith("not resuming from run.resume.pt")
+
+
 def test_checkpoint_round_trip_and_corrupt_file(tmp_path: Path) -> None:
     model = _model()
     path = fcn.save_checkpoint(model, tmp_path / "m.pt")

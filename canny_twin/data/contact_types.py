@@ -11,9 +11,11 @@ exact ground truth:
   (:class:`~canny_twin.scenes.force_stick.PressConfig`: 4-36 N, rises of 0.15-0.5 s, holds of
   0.3-1.6 s, mostly on the side faces) while the robot stands or is teleoperated;
 * ``lean``: the same stick pressing like a person who rests a hand or forearms on the shell
-  (:data:`LEAN`): on the top face, mostly downward, rising slowly over 0.8-1.5 s and held for
-  2.5-5 s at 25-50 N (the stick's 50 N cap, :data:`~canny_twin.scenes.force_stick.
-  MAX_PUSH_FORCE`; an assumption of the twin: the thesis recorded no leaning);
+  (:data:`LEAN`): on the top face, downwards with a sideways component of up to 15 degrees
+  (thesis Sec. 3.1: "a person leaning against the robot likely causes a force with a sideways
+  and downwards component"), rising slowly over 0.8-1.5 s and held for 2.5-5 s at 25-50 N (the
+  stick's 50 N cap, :data:`~canny_twin.scenes.force_stick.MAX_PUSH_FORCE`; the timing is the
+  twin's assumption: the thesis recorded no leaning);
 * ``nothing``: what the robot's own motion makes it perceive -- the violent drives of the
   false-alarm study (spinning, braking, sign flips) in the rooms, and the teleoperation of the
   push and lean episodes between presses.

@@ -154,6 +154,7 @@ def patch_source(
             out[sel] = extract_patches(occ, grid, at[sel], n)
         return out, labels[i]
 
+    patches_of.rng = rng  # the random headings' generator, for fcn.train's resume state
     return patches_of, len(labels)
 
 
@@ -190,13 +191,21 @@ def train_model(
     source, count = patch_source(
         data, index, n, list(extra), free_heading=cfg.free_heading, seed=cfg.seed
     )
+    resume = None if cache is None else cache.with_name(cache.stem + ".resume.pt")
+    if resume is not None:
+        resume.parent.mkdir(parents=True, exist_ok=True)
     info = fcn.train(
-        model, source, count, cfg, log=lambda s: print(f"  {arch} (n={n}): {s}", flush=True)
+        model,
+        source,
+        count,
+        cfg,
+        log=lambda s: print(f"  {arch} (n={n}): {s}", flush=True),
+        resume=resume,
     )
     if cache is not None:
-        cache.parent.mkdir(parents=True, exist_ok=True)
         fcn.save_checkpoint(model, cache)
         write_text(info_path, json.dumps({**info, "sha256": sha256(cache)}) + "\n")
+        resume.unlink(missing_ok=True)  # the final model is saved: nothing left to resume
     return model, {**info, "cached": False}
 
 
