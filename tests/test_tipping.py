@@ -11,9 +11,9 @@ import pytest
 
 import canny_twin  # noqa: F401  (registers the ids)
 from canny_twin.envs import REGISTRATIONS
+from canny_twin.envs.drive_policies import make_policy
 from canny_twin.robot import constants as C
 from canny_twin.robot.twin import CannyTwin
-from canny_twin.envs.drive_policies import make_policy
 
 EDGE = C.WHEEL_DISTANCE * math.cos(math.pi / 3.0)  # support triangle's inradius
 

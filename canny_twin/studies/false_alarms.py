@@ -37,10 +37,10 @@ from pathlib import Path
 import numpy as np
 
 from canny_twin.atomic import write_json
+from canny_twin.envs.drive_policies import POLICIES, make_policy
 from canny_twin.provenance import REPO, provenance
 from canny_twin.robot import constants as C
 from canny_twin.scenes.rooms import FORCE_THRESHOLD, split_seeds
-from canny_twin.envs.drive_policies import POLICIES, make_policy
 
 RESULTS = REPO / "results"
 MOTIONS = tuple(p for p in POLICIES if p != "huge")  # "huge" is the corners clipped: soak only
