@@ -161,6 +161,19 @@ def make_folder(path: Path) -> Path:
     return path
 
 
+def add_dataset_arguments(
+    parser: argparse.ArgumentParser, default_out: str, seed_help: str = "dataset seed (>= 0)"
+) -> None:
+    """``--out`` (a folder, created if missing) and ``--seed`` (>= 0) of a dataset generator."""
+    parser.add_argument(
+        "--out",
+        type=output_folder,
+        default=default_out,
+        help=f"output folder, created if missing (default: {default_out})",
+    )
+    parser.add_argument("--seed", type=non_negative_int, default=0, help=seed_help)
+
+
 def add_backend_arguments(parser: argparse.ArgumentParser) -> None:
     """``--workers``, ``--backend local|ray`` and ``--address`` (the shards' backend)."""
     from canny_twin.backends import BACKENDS

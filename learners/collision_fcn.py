@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import math
 import time
-import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +33,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from canny_twin.checks import check_loss, require_int, require_real
+from canny_twin.learners.checkpoints import load_weights
 from canny_twin.learners.seeding import seed_everything
 from canny_twin.robot.grid_map import UNKNOWN, extract_patches, validate_map
 
@@ -351,12 +351,7 @@ def load_checkpoint(path: str | Path) -> nn.Module:
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"checkpoint {path} does not exist")
-    try:
-        state = torch.load(path, weights_only=True, map_location="cpu")
-    except (RuntimeError, EOFError, zipfile.BadZipFile, OSError, ValueError) as err:
-        raise ValueError(f"checkpoint {path} is corrupt or truncated: {err}") from err
-    except Exception as err:  # pickle.UnpicklingError for foreign objects
-        raise ValueError(f"checkpoint {path} is not a collision-network checkpoint: {err}") from err
+    state = load_weights(path, "collision-network")
     if not isinstance(state, dict) or state.get("arch") not in ARCHS or "state_dict" not in state:
         raise ValueError(f"checkpoint {path} is not a collision-network checkpoint")
     model = ARCHS[state["arch"]](int(state["n"]))

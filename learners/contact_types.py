@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 import time
-import zipfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -27,6 +26,7 @@ from torch import nn
 
 from canny_twin.checks import check_loss, require_int, require_real
 from canny_twin.data.contact_types import CHANNELS, CLASSES, PRE, WINDOW
+from canny_twin.learners.checkpoints import load_weights
 from canny_twin.learners.seeding import seed_everything
 
 CHECKPOINT_FORMAT = "canny_twin.contact_types/1"
@@ -235,12 +235,7 @@ def load_checkpoint(path: str | Path) -> ContactTypeNet:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint {path} does not exist")
-    try:
-        payload = torch.load(path, weights_only=True, map_location="cpu")
-    except (RuntimeError, EOFError, zipfile.BadZipFile, OSError, ValueError) as err:
-        raise ValueError(f"checkpoint {path} is corrupt or truncated: {err}") from err
-    except Exception as err:  # pickle.UnpicklingError for foreign objects
-        raise ValueError(f"checkpoint {path} is not a contact-type checkpoint: {err}") from err
+    payload = load_weights(path, "contact-type")
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"{path} is not a {CHECKPOINT_FORMAT} checkpoint")
     if payload.get("channels") != list(CHANNELS) or payload.get("classes") != list(CLASSES):

@@ -691,11 +691,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from canny_twin.cli_args import (
         add_backend_arguments,
+        add_dataset_arguments,
         backend_from_args,
         make_folder,
         name_list,
-        non_negative_int,
-        output_folder,
         positive_int,
     )
     from canny_twin.robot.floors import FLOORS
@@ -708,13 +707,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "the rooms' occupancy and ground-truth maps (collisions.h5 + manifest.json). An "
         "interrupted run continues from its finished rooms.",
     )
-    parser.add_argument(
-        "--out",
-        type=output_folder,
-        default="data/collision",
-        help="output folder, created if missing (default: data/collision)",
-    )
-    parser.add_argument("--seed", type=non_negative_int, default=0, help="dataset seed (>= 0)")
+    add_dataset_arguments(parser, "data/collision")
     parser.add_argument(
         "--examples",
         type=positive_int,

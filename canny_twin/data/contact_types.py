@@ -388,10 +388,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """``canny-twin generate contact-types``: the dataset into ``--out``."""
     from canny_twin.cli_args import (
         add_backend_arguments,
+        add_dataset_arguments,
         backend_from_args,
         make_folder,
-        non_negative_int,
-        output_folder,
         positive_int,
     )
 
@@ -401,13 +400,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         description="Generate labelled contact events (collision, push, lean, nothing) with the "
         "robot's perception around each (contact_types.h5 + manifest.json).",
     )
-    parser.add_argument(
-        "--out",
-        type=output_folder,
-        default="data/contact_types",
-        help="output folder, created if missing (default: data/contact_types)",
-    )
-    parser.add_argument("--seed", type=non_negative_int, default=0, help="dataset seed (>= 0)")
+    add_dataset_arguments(parser, "data/contact_types")
     parser.add_argument(
         "--episodes",
         type=positive_int,

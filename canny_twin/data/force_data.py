@@ -60,11 +60,10 @@ from canny_twin.atomic import FolderLocked, atomic_path, folder_lock, write_json
 from canny_twin.backends import Backend, run_shards
 from canny_twin.cli_args import (
     add_backend_arguments,
+    add_dataset_arguments,
     backend_from_args,
     make_folder,
     name_list,
-    non_negative_int,
-    output_folder,
     positive_float,
 )
 from canny_twin.data.force_format import (  # noqa: F401 (load, ForceDataset: read through here too)
@@ -566,15 +565,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="canny-twin generate force",
         description="Generate the force datasets of thesis Table 3.1 (HDF5 + JSON manifest).",
     )
-    parser.add_argument(
-        "--out",
-        type=output_folder,
-        default="data/force",
-        help="output folder, created if missing (default: data/force)",
-    )
-    parser.add_argument(
-        "--seed", type=non_negative_int, default=0, help="suite seed (each set derives its own)"
-    )
+    add_dataset_arguments(parser, "data/force", "suite seed (each set derives its own)")
     parser.add_argument(
         "--scale", type=positive_float, default=1.0, help="fraction of the thesis' sizes (> 0)"
     )
