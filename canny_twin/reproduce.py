@@ -341,6 +341,8 @@ def stage_collision(args: argparse.Namespace, log: Progress) -> StageResult:
                 t = collision_maps.THESIS[name.split(".")[0]]
                 out.rows.append((f"Table 4.1 {name}, precision / recall / AP % ({SHIPPED})",
                                  ours, f"{t[0]} / {t[1]} / {t[2]}"))  # fmt: skip
+        for missing in res.get("missing", []):  # a model of models/README.md not shipped yet
+            out.rows.append((f"Table 4.1 with {missing}", "not evaluated: not shipped yet", ""))
     log(
         f"collision: {'full' if args.full else 'quick'} pipeline (dataset, dilated FCN"
         + (", LeNet, Fig. 4.6" if args.full else "")
