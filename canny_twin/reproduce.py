@@ -645,6 +645,13 @@ def stage_contact(args: argparse.Namespace, log: Progress) -> StageResult:
             f"collisions perceived with nothing touched, {motion}: raw reading -> TDNN, per h",
             f"{num(raw)} -> {num(filt)}", "raw reading (Sec. 4.4.1)", "fewer with the TDNN",
             filt < raw if raw > 0 else None, basis_fa, filt))  # fmt: skip
+    if res is not None:
+        from canny_twin.replay.contact_types import write_contact_replay
+
+        replay = write_contact_replay(_results(args) / "contact_types_push.rrd", "push",
+                                      seed=0, seconds=12.0)  # fmt: skip
+        out.files.append(replay.path)
+        log(f"contact: replay of a push episode, {len(replay.events)} events classified")
     out.rows.append(("missed contacts, raw / TDNN perception (quick)",
                      f"{num(fa['missed_contacts_pct.raw'])} / "
                      f"{num(fa['missed_contacts_pct.filtered'])} %", ""))  # fmt: skip

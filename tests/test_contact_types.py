@@ -130,3 +130,23 @@ def test_scores_and_targets() -> None:
     assert s["recall"]["lean"] is None
     met = study.targets({"net": s})
     assert met["accuracy_ge_0.9"] and not met["push_collision_confused_le_5pct"]
+
+
+def test_the_replay_shows_each_event_with_its_verdict_and_the_estimate_at_its_impact_point(
+    tmp_path,
+) -> None:
+    from canny_twin.replay.contact_types import write_contact_replay
+    from canny_twin.replay.recorder import read_entity_paths
+
+    summary = write_contact_replay(tmp_path / "lean.rrd", "lean", seed=3, seconds=8.0)
+    assert summary.path.is_file() and summary.steps == 400
+    assert summary.events and all(truth == "lean" for _, _, truth in summary.events)
+    log, contact, onsets = data.episode(
+        ("lean", "test", 0, 3, data.ContactTypesConfig(seconds=8.0))
+    )
+    assert [k for k, _, _ in summary.events] == onsets  # recording changes nothing
+    paths = read_entity_paths(summary.path)
+    assert {"events", "world/arrows/tdnn", "world/points/events", "plots/force/tdnn"} <= paths
+    with pytest.raises(ValueError, match="kind must be one of"):
+        write_contact_replay(tmp_path / "x.rrd", "hug")
+    assert not (tmp_path / "x.rrd").exists()

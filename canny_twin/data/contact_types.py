@@ -196,6 +196,22 @@ def _policy_rng(seed: int) -> np.random.Generator:
 def run_episode(job: tuple) -> dict[str, np.ndarray]:
     """One episode (a shard): ``(kind, split, index, seed, config)`` -> its events' windows,
     labels, and counts. Module-level and deterministic in its job."""
+    log, contact, onset = episode(job)
+    kind = job[0]
+    return {
+        "windows": np.array([window(log, k) for k in onset], dtype=np.float32).reshape(
+            -1, WINDOW, len(CHANNELS)
+        ),
+        "label": np.array([event_label(k, contact, kind) for k in onset], dtype=np.uint8),
+        "steps": np.int64(len(contact)),
+    }
+
+
+def episode(job: tuple, observer=None) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """Drive one episode of ``job`` (see :func:`run_episode`): its (N, len(CHANNELS)) log, the
+    ground-truth contact (N,) and the events' onsets. ``observer``, if given, is told
+    ``start(env)`` after the reset and ``step(env, percept, info, ft)`` after every step (a
+    replay records through it; it changes nothing of the episode)."""
     import gymnasium as gym
 
     import canny_twin  # noqa: F401  (registers the ids)
@@ -205,7 +221,13 @@ def run_episode(job: tuple) -> dict[str, np.ndarray]:
     kind, split, index, seed, config = job
     rng = _policy_rng(seed)
     perception = ContactPerception("tdnn")
-    rows = {"est": [], "p": [], "raw": [], "imu": [], "twist": [], "contact": []}
+    rows: dict[str, list] = {"est": [], "p": [], "raw": [], "imu": [], "twist": [], "contact": []}
+
+    def record(env, ft, acc, gyro, twist, info) -> None:
+        percept = _log(rows, perception, ft, acc, gyro, twist, info["contact"])
+        if observer is not None:
+            observer.step(env, percept, info, ft)
+
     if kind in ("push", "lean"):
         env = gym.make("CannyForce-v0", press=PUSH if kind == "push" else LEAN,
                        max_episode_steps=10**6)  # fmt: skip
@@ -215,9 +237,11 @@ def run_episode(job: tuple) -> dict[str, np.ndarray]:
         teleop = TeleopPolicy(seed=int(rng.integers(2**31)))
         steps = round(config.seconds * C.CONTROL_HZ)
         perception.update(obs[:6], obs[6:9], obs[9:12])  # the filter starts at rest
+        if observer is not None:
+            observer.start(base)
         for _ in range(steps):
             obs, _, terminated, _, info = env.step(teleop(base.twin.base_pose()))
-            _log(rows, perception, obs[:6], obs[6:9], obs[9:12], info["twist"], info["contact"])
+            record(base, obs[:6], obs[6:9], obs[9:12], info["twist"], info)
             if terminated:
                 break
     else:
@@ -232,11 +256,12 @@ def run_episode(job: tuple) -> dict[str, np.ndarray]:
         seconds = min(COLLISION_SECONDS, config.seconds) if kind == "collision" else config.seconds
         steps = round(seconds * C.CONTROL_HZ)
         perception.update(obs["ft"], obs["imu"][:3], obs["imu"][3:])
+        if observer is not None:
+            observer.start(base)
         first_contact = None
         for k in range(steps):
             obs, _, terminated, _, info = env.step(policy(k))
-            _log(rows, perception, obs["ft"], obs["imu"][:3], obs["imu"][3:],
-                 base.twin.base_twist(), info["contact"])  # fmt: skip
+            record(base, obs["ft"], obs["imu"][:3], obs["imu"][3:], base.twin.base_twist(), info)
             if info["contact"] and first_contact is None:
                 first_contact = k
             if terminated or (first_contact is not None and k - first_contact > 2 * C.CONTROL_HZ):
@@ -245,14 +270,7 @@ def run_episode(job: tuple) -> dict[str, np.ndarray]:
     arr = {k: np.asarray(v, dtype=np.float64) for k, v in rows.items()}
     log = channels(arr["est"], arr["p"], arr["raw"], arr["imu"], arr["twist"])
     contact = arr["contact"].astype(bool)
-    starts = onsets(arr["est"], arr["raw"], contact)
-    return {
-        "windows": np.array([window(log, k) for k in starts], dtype=np.float32).reshape(
-            -1, WINDOW, len(CHANNELS)
-        ),
-        "label": np.array([event_label(k, contact, kind) for k in starts], dtype=np.uint8),
-        "steps": np.int64(len(contact)),
-    }
+    return log, contact, onsets(arr["est"], arr["raw"], contact)
 
 
 def _log(rows, perception, ft, acc, gyro, twist, contact) -> None:
@@ -263,6 +281,7 @@ def _log(rows, perception, ft, acc, gyro, twist, contact) -> None:
     rows["imu"].append(np.r_[acc, gyro])
     rows["twist"].append(np.asarray(twist, float))
     rows["contact"].append(bool(contact))
+    return percept
 
 
 def jobs(config: ContactTypesConfig, seed: int) -> list[tuple]:

@@ -538,6 +538,21 @@ class ReplayRecorder:
             values.clear()
         self._n_buf = 0
 
+    def log_text(self, entity: str, text: str, *, step: int) -> None:
+        """A text entry (``rr.TextLog``) at ``entity`` on the step timeline at ``step`` (for
+        what is known only later, e.g. an event's classification at its onset)."""
+        if self._closed:
+            raise RuntimeError(f"ReplayRecorder for {str(self.path)!r} is already closed")
+        self._rec.reset_time()
+        self._rec.set_time(STEP, sequence=int(step))
+        self._rec.log(entity, rr.TextLog(text))
+
+    def log_static(self, entity: str, archetype: Any) -> None:
+        """Log ``archetype`` (a rerun archetype) at ``entity`` once, for the whole recording."""
+        if self._closed:
+            raise RuntimeError(f"ReplayRecorder for {str(self.path)!r} is already closed")
+        self._rec.log(entity, archetype, static=True)
+
     def send_blueprint(self, blueprint: Any) -> None:
         """Store a default viewer layout (a `rerun.blueprint.Blueprint`) in the recording."""
         self._rec.send_blueprint(blueprint, make_active=True, make_default=True)
