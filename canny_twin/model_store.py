@@ -14,7 +14,15 @@ from typing import Any
 
 from canny_twin.provenance import REPO, sha256
 
-MODELS_DIR = REPO / "models"
+
+def _models_dir() -> Path:
+    """``models/`` of the checkout; in an installed wheel, the copy packaged as
+    ``canny_twin.models`` (pyproject's package data)."""
+    checkout = REPO / "models"
+    return checkout if checkout.is_dir() else Path(__file__).resolve().parent / "models"
+
+
+MODELS_DIR = _models_dir()
 
 
 class ShippedModelError(ValueError):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -107,3 +108,24 @@ def test_publish_writes_file_then_manifest(tmp_path):
     assert info["file"] == "demo.json" and info["sha256"] == sha256(root / "demo.json")
     assert not list(root.glob("*.tmp"))
     assert shipped.load_json_model("demo", root) == {"order": 4}
+
+
+def test_the_models_travel_with_a_wheel(monkeypatch, tmp_path):
+    """Every shipped file matches the package data of ``canny_twin.models`` (the environments
+    perceive contact with one of them), and an installed copy without the checkout's models/
+    finds the packaged one."""
+    import fnmatch
+
+    import tomllib
+
+    from canny_twin import model_store
+    from canny_twin.provenance import REPO
+
+    project = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
+    assert project["package-dir"]["canny_twin.models"] == "models"
+    patterns = project["package-data"]["canny_twin.models"]
+    for path in shipped.MODELS_DIR.iterdir():
+        if path.is_file():
+            assert any(fnmatch.fnmatch(path.name, p) for p in patterns), f"{path.name} not packaged"
+    monkeypatch.setattr(model_store, "REPO", tmp_path)  # no models/ there, as in site-packages
+    assert model_store._models_dir() == Path(model_store.__file__).resolve().parent / "models"
