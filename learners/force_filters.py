@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from canny_twin.data.force_format import load, manifest_path
+from canny_twin.robot.perception import RAW_CONTACT_FORCE
 from canny_twin.robot.sensors import ExternalForceEstimator
 
 __all__ = [
@@ -51,8 +52,8 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 # Force magnitude above which the filters without a classifier report a contact (p = 1): the
-# thesis evaluates impact points only above 5 N (Sec. 3.5.3), so the same threshold is used.
-CONTACT_FORCE_THRESHOLD = 5.0
+# robot's raw-reading perception's (the thesis evaluates impact points only above 5 N, Sec. 3.5.3).
+CONTACT_FORCE_THRESHOLD = RAW_CONTACT_FORCE
 
 # The sets of thesis Table 3.1, one HDF5 file each.
 FORCE_SETS = (

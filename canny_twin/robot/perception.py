@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from canny_twin.robot.geometry import impact_point_hexagon
+from canny_twin.robot.geometry import IMPACT_MIN_FORCE, impact_point_hexagon
 from canny_twin.robot.sensors import ExternalForceEstimator
 
 __all__ = [
@@ -58,7 +58,7 @@ PUSH_PROBABILITY = 0.5
 """p of a push above which :attr:`Percept.push` holds (the TDNN's classifier, Eq. 3.29)."""
 RAW_CONTACT_FORCE = 5.0
 """|F| (N) from which the raw reading counts as a push (p = 1): the thesis evaluates impact
-points only above 5 N (Sec. 3.5.3); the learners' ``CONTACT_FORCE_THRESHOLD`` is this value."""
+points only above 5 N (Sec. 3.5.3); the learners' ``CONTACT_FORCE_THRESHOLD`` is this constant."""
 
 FloatArray = NDArray[np.float64]
 _ARRAYS = ("w1", "b1", "mean_ch", "w2", "b2", "wh", "bh", "wc", "bc", "mean")
@@ -309,6 +309,10 @@ class Percept:
         """(3,) where the line of action enters the shell, sensor frame; NaN where there is none
         (|F| below 5 N, the line misses the shell, or it enters from below). Computed when first
         asked for (a few hundred microseconds: the hot loops that only threshold never pay)."""
+        # below the geometry's minimum force there is no point: skip the clipping (most samples
+        # of a moving robot; the margin keeps this exact where |F| is rounded differently)
+        if self.force < IMPACT_MIN_FORCE * (1.0 - 1e-9):
+            return _NO_POINT
         hit = impact_point_hexagon(self.wrench[:3], self.wrench[3:])
         return hit.point if hit.valid else _NO_POINT
 
@@ -335,7 +339,6 @@ class ContactPerception:
             raise ValueError(
                 f"ContactPerception: threshold must be finite and > 0, got {threshold!r}"
             )
-        self.spec = estimator if isinstance(estimator, str) or estimator is None else "filter"
         self.estimator = make_estimator(estimator)
         self.threshold = float(threshold)
         self._imu = np.zeros(6)
