@@ -54,7 +54,8 @@ SCRIPTS = REPO / "benchmarks"  # walked for the sys.path / load-by-path rule onl
 LAYERS = ("base", "robot", "scenes", "envs", "data", "learners", "studies", "top")
 _BASE = {"canny_twin", "canny_twin.gl", "canny_twin.provenance", "canny_twin.cli_args",
          "canny_twin._moved", "canny_twin.atomic", "canny_twin.checks",
-         "canny_twin.workers", "canny_twin.backends", "canny_twin.model_store"}  # fmt: skip
+         "canny_twin.workers", "canny_twin.backends", "canny_twin.model_store",
+         "canny_twin.mobility_classes"}  # fmt: skip
 _PREFIXES = {
     "canny_twin.robot": "robot",
     "canny_twin.scenes": "scenes",
