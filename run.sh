@@ -11,9 +11,12 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 LOCK=requirements.lock
-# PyTorch's CPU build: this machine carries its wheel on disk, which pip finds for this exact
-# pin; an unpinned torch pulls the multi-GB CUDA build. pyproject keeps torch>=2.2 open.
-TORCH=torch==2.13.0
+# PyTorch with torchvision (chapter 2's Faster R-CNN): these machines carry torch 2.14.1 and
+# torchvision 0.29.1 for Python 3.11 on disk, which pip finds for these exact pins (the CPU-only
+# torch 2.13.0 file there has no torchvision that loads beside it: "operator torchvision::nms
+# does not exist"). 2.14.1 is a CUDA build: it runs on the CPU and uses a GPU where there is
+# one. An unpinned torch would pull a newer multi-GB build. pyproject keeps both ranges open.
+TORCH="torch==2.14.1 torchvision==0.29.1"
 
 say() { echo "set-up: $*" >&2; }
 
@@ -89,9 +92,10 @@ newest() {  # .venv-newest: the newest versions pyproject allows, torch pinned a
   say "installing the newest allowed versions into $venv"
   # every dependency at its newest allowed release except torch, kept at the CPU build (an
   # eager upgrade would replace it with the multi-GB CUDA build)
-  pip_quiet "$venv" install --upgrade --upgrade-strategy eager -e ".[dev,ray]" "$TORCH"
+  # shellcheck disable=SC2086  # $TORCH is two pins
+  pip_quiet "$venv" install --upgrade --upgrade-strategy eager -e ".[dev,ray]" $TORCH
   pip_quiet "$venv" check
-  "$venv/bin/python" -m pip freeze --exclude-editable | sed 's/+cpu$//' | sort -f >"$venv/freeze.txt"
+  "$venv/bin/python" -m pip freeze --exclude-editable | sed 's/+[a-z0-9.]*$//' | sort -f >"$venv/freeze.txt"
   say "versions that differ from $LOCK:"
   grep -v '^#' "$LOCK" | sort -f | diff - "$venv/freeze.txt" | sed -n 's/^> /  newest: /p' >&2 || true
   choose_gl "$venv"
@@ -102,13 +106,15 @@ lock() {  # resolve pyproject (+ extra pins) in a scratch venv and write require
   venv="$(mktemp -d)/venv"
   make_venv "$venv"
   say "resolving pyproject.toml${*:+ with $*} in $venv"
-  pip_quiet "$venv" install "$TORCH"
+  # shellcheck disable=SC2086  # $TORCH is two pins
+  pip_quiet "$venv" install $TORCH
   pip_quiet "$venv" install -e ".[dev,ray]" "$@"
   {
     echo "# The tested dependency set: run.sh installs exactly these (pip install -r)."
     echo "# Made by \`bash run.sh lock${*:+ $*}\` on $(date -u +%F), $("$venv/bin/python" -V), $(uname -m)."
     echo "# pyproject.toml keeps open ranges for library users; \`bash run.sh newest\` tests those."
-    "$venv/bin/python" -m pip freeze --exclude-editable | sed 's/+cpu$//'
+    # local version labels (+cpu, +cu130) dropped: "==2.14.1" matches the file on disk
+    "$venv/bin/python" -m pip freeze --exclude-editable | sed 's/+[a-z0-9.]*$//'
   } >"$LOCK.tmp"
   mv "$LOCK.tmp" "$LOCK"
   rm -rf "$(dirname "$venv")"

@@ -26,7 +26,9 @@ SMALL = K.Intrinsics.kinect(480, 270)  # half size: the same field of view, 4x f
 def test_kinect_intrinsics_give_the_colour_cameras_field_of_view():
     intr = K.Intrinsics.kinect()
     assert intr.fx == intr.fy == pytest.approx(532.2, abs=0.1)
-    assert math.degrees(2 * math.atan(intr.ox / intr.fx)) == pytest.approx(K.COLOR_HFOV_DEG, abs=0.2)
+    assert math.degrees(2 * math.atan(intr.ox / intr.fx)) == pytest.approx(
+        K.COLOR_HFOV_DEG, abs=0.2
+    )
     assert intr.fovy_deg == pytest.approx(K.COLOR_VFOV_DEG)
     lo, hi = intr.depth_columns()  # the depth camera's 70.6 deg: ~100 columns each side lack depth
     assert 100 <= lo <= 106 and 854 <= hi <= 860
@@ -200,7 +202,9 @@ def test_every_part_of_a_person_belongs_to_them_and_nothing_else_does():
         MA.add_mobility_person(spec, k, p)
     model = spec.compile()
     inst = MA.instance_of_geoms(model)
-    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or "" for g in range(model.ngeom)]
+    names = [
+        mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or "" for g in range(model.ngeom)
+    ]
     for g, name in enumerate(names):
         expected = int(name[2]) if name.startswith("ma") and name[2].isdigit() else -1
         assert inst[g] == expected, name
@@ -296,7 +300,10 @@ def test_cluster_scores_as_printed_reward_distance_from_the_box_centre():
     assert np.argmax(D.cluster_scores(n, centres, z, box, centred=True)) == 0
     assert np.argmax(D.cluster_scores(n, centres, z, box, centred=False)) == 1
     # Nearer and larger clusters win, all else equal.
-    assert np.argmax(D.cluster_scores(n, centres[[0, 0]], np.array([2.0, 5.0]), box, centred=True)) == 0
+    assert (
+        np.argmax(D.cluster_scores(n, centres[[0, 0]], np.array([2.0, 5.0]), box, centred=True))
+        == 0
+    )
     assert np.argmax(D.cluster_scores(np.array([100.0, 900.0]), centres[[0, 0]], z, box,
                                       centred=True)) == 1  # fmt: skip
 
@@ -334,8 +341,19 @@ def test_the_dataset_is_reproducible_verified_and_resumable(tmp_path):
     split = D.load(b, "test2")
     images = split.coco["images"]
     assert [im["frame_index"] for im in images] == [0, 1]
-    assert {a["track_id"] for a in split.coco["annotations"]} <= {f"test2_00000/{k}" for k in range(3)}
+    assert {a["track_id"] for a in split.coco["annotations"]} <= {
+        f"test2_00000/{k}" for k in range(3)
+    }
     assert split.image_path(images[0], "depthjet").is_file()
+    # The replay of the sequence: images, boxes, people and poses on the frame timeline.
+    from canny_twin.replay.mobility_aids import write_sequence_replay
+    from canny_twin.replay.recorder import read_entity_paths
+
+    rrd = write_sequence_replay(b, "test2", "test2_00000", tmp_path / "seq.rrd")
+    assert {"camera/rgb", "camera/rgb/labels", "camera/depthjet", "world/people",
+            "world/robot"} <= read_entity_paths(rrd)  # fmt: skip
+    with pytest.raises(ValueError, match="no sequence"):
+        write_sequence_replay(b, "test2", "test2_00009", tmp_path / "x.rrd")
     # A changed annotation file and an incomplete dataset are refused with a clear error.
     path = b / "annotations" / "test1.json"
     path.write_text(path.read_text()[:-10])
