@@ -73,9 +73,7 @@ from canny_twin.scenes.rooms import Room, generate_room
 FORMAT = "canny_twin.mobility_aids/1"
 GENERATOR = 1
 SPLITS = ("train", "test1", "test2")
-CATEGORIES = [
-    {"id": i + 1, "name": c, "title": CLASS_TITLES[c]} for i, c in enumerate(CLASSES)
-]
+CATEGORIES = [{"id": i + 1, "name": c, "title": CLASS_TITLES[c]} for i, c in enumerate(CLASSES)]
 MIN_VISIBLE_PIXELS = 200  # a person with fewer visible pixels is not labelled (test2: occluded)
 GROUND_CUT = 0.05  # m above the floor: the ground plane's points removed before clustering
 CLUSTER_EPS = 0.12  # m, DBSCAN neighbourhood of the labelling procedure (assumption)
