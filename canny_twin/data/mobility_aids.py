@@ -493,6 +493,7 @@ def run_scene(job: tuple) -> dict:
     tmp = folder.with_name(folder.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
+    t0 = time.perf_counter()
     model, people = build_scene(plan)
     data = mujoco.MjData(model)
     intr = plan.intrinsics
@@ -539,6 +540,7 @@ def run_scene(job: tuple) -> dict:
                  "size": [plan.room.width, plan.room.depth]},
         "people": [dataclasses.asdict(p) for p in plan.people],
         "frames": frames,
+        "render_s": round(time.perf_counter() - t0, 3),  # this shard's own time, when it ran
     }  # fmt: skip
     (tmp / SHARD_LABELS).write_text(json.dumps(result, sort_keys=True))
     shutil.rmtree(folder, ignore_errors=True)
@@ -671,6 +673,8 @@ def generate(
             "counts": counts,
             "labelling_procedure": agreement,
             "generation_s": round(time.perf_counter() - t0, 1),
+            # CPU time of the shards when they ran (a resumed run reuses finished shards)
+            "shards_s": round(sum(done[i]["render_s"] for i in done), 1),
             "versions": versions(),
         }
         write_json(out / "manifest.json", manifest)

@@ -53,7 +53,8 @@ def run(*, quick: bool, seed: int, data_dir: Path, out: Path, backend=None, log=
         "counts": manifest["counts"],
         "frames": frames,
         "generation_s": manifest["generation_s"],
-        "frames_per_s": round(frames / max(manifest["generation_s"], 1e-9), 3),
+        "shards_s": manifest["shards_s"],
+        "frames_per_s": round(frames / max(manifest["shards_s"], 1e-9), 3),  # per worker
         "labelling_procedure": manifest["labelling_procedure"],
         "depth_histogram": {
             s: depth_histogram(data.load(data_dir, s).coco["annotations"]) for s in data.SPLITS
@@ -63,19 +64,22 @@ def run(*, quick: bool, seed: int, data_dir: Path, out: Path, backend=None, log=
         "wall_s": wall,
     }
     agree = {}
-    for reading in ("printed", "centred"):
-        boxes = sum(manifest["labelling_procedure"][s][reading]["boxes"] for s in data.SPLITS)
-        right = sum(
-            manifest["labelling_procedure"][s][reading]["boxes"]
-            * (manifest["labelling_procedure"][s][reading]["correct_pct"] or 0.0)
-            / 100.0
-            for s in data.SPLITS
-        )
+    lp = manifest["labelling_procedure"]
+    for reading in ("printed", "centred", "printed_unoccluded", "centred_unoccluded"):
+        boxes = sum(lp[s][reading]["boxes"] for s in data.SPLITS)
+        right = sum(lp[s][reading]["boxes"] * (lp[s][reading]["correct_pct"] or 0.0) / 100.0
+                    for s in data.SPLITS)  # fmt: skip
         agree[reading] = round(100.0 * right / boxes, 2) if boxes else None
     res["heuristic_agreement_pct"] = agree
+    res["heuristic_boxes"] = {r: sum(lp[s][r]["boxes"] for s in data.SPLITS) for r in agree}
+    bar = THESIS["heuristic_agreement_pct"]
     res["targets"] = {
-        # The thesis' 97.8 % is the bar for the heuristic as it is meant (a dominant cluster).
-        "heuristic_agreement_ge_97.8_pct": bool((agree["centred"] or 0.0) >= 97.8),
+        # The thesis' 97.8 % is the bar for the heuristic as it is meant (a dominant cluster);
+        # its 500 hand-checked boxes are not said to be occluded or not, so both are judged.
+        "heuristic_agreement_unoccluded_ge_97.8_pct": bool(
+            (agree["centred_unoccluded"] or 0.0) >= bar
+        ),  # fmt: skip
+        "heuristic_agreement_all_ge_97.8_pct": bool((agree["centred"] or 0.0) >= bar),
         "frames_ge_17000": bool(frames >= THESIS["frames"]) if not quick else None,
     }
     stem = "mobility_aids_dataset" + ("_quick" if quick else "")
@@ -83,7 +87,7 @@ def run(*, quick: bool, seed: int, data_dir: Path, out: Path, backend=None, log=
     return res
 
 
-# --- the detector on the dataset (Sec. 2.4.2) -------------------------------------------------------
+# --- the detector on the dataset (Sec. 2.4.2) -----------------------------------------------------
 def _image(path: Path, size: tuple[int, int] | None) -> np.ndarray:
     from PIL import Image
 
