@@ -6,7 +6,7 @@ Gymnasium's registry; ``import canny_twin`` calls it, so ``gym.make("CannyPush-v
 that import and ``gym.make("canny_twin:CannyPush-v0")`` works alone. Entry points are strings,
 so importing this package (and registering) imports neither MuJoCo nor the twin.
 
-The ids are CannyForce-v0, CannyCollision-v0 and CannyPush-v0, each with its
+The ids are CannyForce-v0, CannyCollision-v0, CannyPush-v0 and CannyGuide-v0, each with its
 ``max_episode_steps`` in :data:`REGISTRATIONS` (the ``TimeLimit`` is where Canny episodes
 truncate).
 """
@@ -48,6 +48,8 @@ REGISTRATIONS: tuple[EnvRegistration, ...] = (
     ),
     # 2000 steps = 40 s: a passing run takes 16-20 s of simulated time
     EnvRegistration("CannyPush-v0", "canny_twin.envs.push:CannyPushEnv", max_episode_steps=2000),
+    # 3000 steps = 60 s: guiding a follower 9 m at 0.2-0.5 m/s takes 20-45 s
+    EnvRegistration("CannyGuide-v0", "canny_twin.envs.guide:CannyGuideEnv", max_episode_steps=3000),
 )
 
 

@@ -364,3 +364,21 @@ def test_the_dataset_is_reproducible_verified_and_resumable(tmp_path):
         D.load(b, "train")
     with pytest.raises(ValueError, match="split"):
         D.load(a, "val")
+
+
+@pytest.mark.parametrize("facing", ["front", "rear"])
+def test_the_optical_pose_from_odometry_is_the_models(facing):
+    spec = build_spec()
+    K.add_camera(spec, facing=facing, intr=SMALL)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    data.qpos[0:2] = (1.5, -2.0)
+    yaw = 0.7
+    data.qpos[3:7] = (math.cos(yaw / 2), 0, 0, math.sin(yaw / 2))
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_camlight(model, data)
+    pos, rot = K.optical_pose(model, data)
+    pos2, rot2 = K.optical_pose_from_odometry(1.5, -2.0, yaw, facing)
+    np.testing.assert_allclose(pos2[:2], pos[:2], atol=1e-9)
+    assert pos[2] == pytest.approx(K.CAMERA_HEIGHT, abs=1e-3)  # the base rides 1 mm off zero
+    np.testing.assert_allclose(rot2, rot, atol=1e-9)

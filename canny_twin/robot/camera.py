@@ -201,6 +201,18 @@ def optical_pose(model: mujoco.MjModel, data: mujoco.MjData, camera: str = CAMER
     return data.cam_xpos[cid].copy(), data.cam_xmat[cid].reshape(3, 3) @ _OPTICAL_IN_MJ_CAMERA
 
 
+def optical_pose_from_odometry(x: float, y: float, yaw: float, facing: str = "front"):
+    """The optical frame's world pose (pos, rot) of a robot at (x, y, yaw) on a flat floor:
+    Eq. 2.10's ``w T_r * r T_c`` from odometry and the fixed mount of :func:`add_camera`."""
+    if facing not in FACINGS:
+        raise ValueError(f"facing must be one of {sorted(FACINGS)}, got {facing!r}")
+    a = yaw + FACINGS[facing]
+    fwd = np.array([math.cos(a), math.sin(a), 0.0])
+    right = np.array([math.sin(a), -math.cos(a), 0.0])
+    pos = np.array([x, y, 0.0]) + CAMERA_FORWARD * fwd + [0.0, 0.0, CAMERA_HEIGHT]
+    return pos, np.column_stack([right, [0.0, 0.0, -1.0], fwd])
+
+
 def world_to_optical(points: np.ndarray, pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
     """World points (..., 3) in the optical frame whose world pose is (pos, rot)."""
     return (np.asarray(points, dtype=float) - pos) @ rot
@@ -261,6 +273,12 @@ class RGBDCamera:
         geom = np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1)
         depth = measured_depth(true_depth, rng, self.intr)
         return Frame(rgb, depth, true_depth, geom.astype(np.int32))
+
+    def render_rgb(self, data: mujoco.MjData) -> np.ndarray:
+        """The colour image alone (a copy): what a 15 Hz colour stream delivers."""
+        r = self._get()
+        r.update_scene(data, camera=self._cam_id)
+        return r.render().copy()
 
     def close(self) -> None:
         if self._renderer is not None:
