@@ -456,7 +456,9 @@ def associate(
 # --- HMM (Eq. 2.17) -------------------------------------------------------------------------------
 
 
-def _check_stochastic(matrix: np.ndarray, name: str) -> FloatArray:
+def _states_square(matrix: np.ndarray, name: str, what: str) -> FloatArray:
+    """``matrix`` as a float N_STATES x N_STATES array of finite values >= 0 (ValueError naming
+    ``name`` and ``what`` it holds otherwise)."""
     m = np.asarray(matrix, dtype=float)
     if m.shape != (N_STATES, N_STATES):
         raise ValueError(
@@ -464,21 +466,19 @@ def _check_stochastic(matrix: np.ndarray, name: str) -> FloatArray:
             f"got shape {m.shape}"
         )
     if not np.all(np.isfinite(m)) or m.min() < 0.0:
-        raise ValueError(f"{name} must be finite and non-negative")
+        raise ValueError(f"{name} must be finite, non-negative {what}")
+    return m
+
+
+def _check_stochastic(matrix: np.ndarray, name: str) -> FloatArray:
+    m = _states_square(matrix, name, "probabilities")
     if not np.allclose(m.sum(axis=1), 1.0, atol=1e-9):
         raise ValueError(f"the rows of {name} must sum to 1, got {m.sum(axis=1)}")
     return m
 
 
 def _dirichlet_rows(counts: np.ndarray, prior: float | np.ndarray, name: str) -> FloatArray:
-    c = np.asarray(counts, dtype=float)
-    if c.shape != (N_STATES, N_STATES):
-        raise ValueError(
-            f"{name} must be {N_STATES} x {N_STATES} (the {len(CLASSES)} classes + background), "
-            f"got shape {c.shape}"
-        )
-    if not np.all(np.isfinite(c)) or c.min() < 0.0:
-        raise ValueError(f"{name} must be finite, non-negative counts")
+    c = _states_square(counts, name, "counts")
     a = np.broadcast_to(np.asarray(prior, dtype=float), c.shape)
     if not np.all(np.isfinite(a)) or a.min() <= 0.0:
         raise ValueError(f"the Dirichlet prior must be > 0 everywhere, got {prior}")
