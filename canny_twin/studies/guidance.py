@@ -104,8 +104,10 @@ class GuidancePolicy:
                     self.goal = G.goal_for(CLASSES[cls])
                     self.v0 = pt.initial_guidance_speed(cls)
                     self.v = self.v0
-                    cam = G.camera_position(pose)
-                    self.target = pt.guidance_target(float(np.hypot(*(t.position[:2] - cam))))
+                    # d_p in the frame Eq. 2.23 measures in: the robot's x (the camera sits
+                    # 0.29 m behind the centre; a camera distance here would stall the robot).
+                    rel = _to_robot(t.position[:2], pose)
+                    self.target = pt.guidance_target(abs(float(rel[0])))
                     break
             return
         mine = [t for t in tracks if t.id == self.follower]
