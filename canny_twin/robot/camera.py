@@ -248,13 +248,18 @@ class RGBDCamera:
             raise KeyError(f"model has no camera {camera!r} (add it with robot.camera.add_camera)")
         self._renderer: mujoco.Renderer | None = None
 
-    def _get(self) -> mujoco.Renderer:
+    def _get(self, data: mujoco.MjData) -> mujoco.Renderer:
         if self._renderer is None:
             self._renderer = mujoco.Renderer(self.model, self.intr.height, self.intr.width)
+            # A new context's first colour render differs from every later one in a few pixels
+            # by one level (seen with Mesa's EGL): render once and discard it, so an image does
+            # not depend on whether the renderer is new.
+            self._renderer.update_scene(data, camera=self._cam_id)
+            self._renderer.render()
         return self._renderer
 
     def render(self, data: mujoco.MjData, rng: np.random.Generator | None = None) -> Frame:
-        r = self._get()
+        r = self._get(data)
         r.update_scene(data, camera=self._cam_id)
         # Depth and segmentation need no light: shadows and reflections (most of a software
         # render's time) are on for the colour image only (the flags outlive update_scene).
@@ -276,7 +281,7 @@ class RGBDCamera:
 
     def render_rgb(self, data: mujoco.MjData) -> np.ndarray:
         """The colour image alone (a copy): what a 15 Hz colour stream delivers."""
-        r = self._get()
+        r = self._get(data)
         r.update_scene(data, camera=self._cam_id)
         return r.render().copy()
 
