@@ -658,6 +658,86 @@ def stage_contact(args: argparse.Namespace, log: Progress) -> StageResult:
     return out
 
 
+#: Chapter 2's quick dataset in the main job: 48 frames (24 train, 8 test1, 2 sequences of 8).
+PEOPLE_QUICK = {"train_frames": 24, "test1_frames": 8, "test2_frames": 16, "test2_sequences": 2}
+PEOPLE_GUIDANCE_QUICK = ("pedestrian", "wheelchair")  # one run each: one per goal
+
+
+def stage_people(args: argparse.Namespace, log: Progress) -> StageResult:
+    """Chapter 2: the synthesised Mobility Aids dataset with the thesis' labelling procedure
+    beside the truth, and the guidance task with the thesis' policy (on the ground-truth
+    stand-in detector until the trained detector ships)."""
+    import dataclasses
+
+    from canny_twin.backends import Backend
+    from canny_twin.data import mobility_aids as data
+    from canny_twin.replay.mobility_aids import write_sequence_replay
+    from canny_twin.studies import guidance
+    from canny_twin.studies import mobility_aids as study
+
+    out = StageResult()
+    folder = args.out / "mobility_aids"
+    if args.full:
+        log("people: the thesis-sized Mobility Aids dataset (17,118 frames; hours on a CPU)")
+        config = data.MobilityAidsConfig()
+    else:
+        config = dataclasses.replace(data.QUICK, **PEOPLE_QUICK)
+        log(f"people: a quick Mobility Aids dataset ({config.train_frames}/"
+            f"{config.test1_frames}/{config.test2_frames} frames) and the labelling procedure "
+            "beside the truth")  # fmt: skip
+    options = _backend(args)
+    backend = Backend(options["backend"], options["workers"], options["address"])
+    manifest = json.loads(data.generate(folder, config, seed=0, backend=backend,
+                                        log=lambda s: log(f"people: {s}")).read_text())  # fmt: skip
+    lp = manifest["labelling_procedure"]
+    agree = {}
+    for reading in ("centred_unoccluded", "centred", "printed"):
+        boxes = sum(lp[s][reading]["boxes"] for s in data.SPLITS)
+        right = sum(lp[s][reading]["boxes"] * (lp[s][reading]["correct_pct"] or 0.0) / 100
+                    for s in data.SPLITS)  # fmt: skip
+        agree[reading] = (100.0 * right / boxes if boxes else None, boxes)
+    pct, boxes = agree["centred_unoccluded"]
+    basis = f"{'full' if args.full else 'quick'} dataset, {boxes} unoccluded boxes"
+    out.findings.append(Finding(
+        "people.labelling_heuristic_ge_97.8_pct",
+        "centroid-depth labelling heuristic picks the person's cluster (unoccluded people)",
+        f"{pct:.1f} %" if pct is not None else "not evaluated: no unoccluded box",
+        "97.8 % (500 hand-checked boxes)", ">= 97.8 %",
+        None if pct is None else pct >= study.THESIS["heuristic_agreement_pct"], basis,
+        pct))  # fmt: skip
+    for reading, what in (("centred", "all people, occluded ones included"),
+                          ("printed", "Eq. 2.19 as printed, all people")):  # fmt: skip
+        value, n = agree[reading]
+        out.rows.append((f"labelling heuristic picks the person's cluster, {what}",
+                         f"{value:.1f} % of {n}" if value is not None else "no box",
+                         "97.8 %"))  # fmt: skip
+    out.rows.append(("people detector (Faster R-CNN with centroid depth), Table 2.2",
+                     "not evaluated: not trained at size yet (needs a GPU)",
+                     "mAP 0.5 m: 80.8"))  # fmt: skip
+    replay = write_sequence_replay(folder, "test2", "test2_00000",
+                                   _results(args) / "mobility_aids_test2.rrd")  # fmt: skip
+    out.files.append(replay)
+    classes = None if args.full else PEOPLE_GUIDANCE_QUICK
+    if classes is None:
+        log("people: the 20 guidance runs of Sec. 2.4.4 (stand-in detector)")
+        res = guidance.run(runs_per_class=4, seed=0, out=_results(args),
+                           log=lambda s: log(f"people: {s}"))  # fmt: skip
+        rows = res["runs"]
+    else:
+        log(f"people: guidance, one run each for {', '.join(classes)} (stand-in detector)")
+        rows = [guidance.run_guidance(c, 10 * k) for k, c in enumerate(classes)]
+    right = sum(r["success"] for r in rows)
+    out.findings.append(Finding(
+        "people.guidance_right_goal",
+        "followers guided to their class' goal (stairs / elevator) and arriving with the robot",
+        f"{right} of {len(rows)}", "20 of 20 (right goal)", "every run", right == len(rows),
+        f"{'20 runs' if args.full else f'quick, {len(rows)} runs'}, ground-truth stand-in "
+        "detector", right / len(rows)))  # fmt: skip
+    speeds = ", ".join(f"{r['class']} {num(r['mean_speed'])} m/s" for r in rows)
+    out.rows.append(("mean guidance speed", speeds, "0.42 pedestrians, 0.36 aids"))
+    return out
+
+
 def _results(args: argparse.Namespace) -> Path:
     """Where a run of the main job writes its benchmark files: inside its own output folder, so
     a quick reproduction never overwrites the committed ``results/`` of the full runs."""
@@ -675,6 +755,7 @@ STAGES: dict[str, Callable[[argparse.Namespace, Progress], StageResult]] = {
     "irl_real": stage_irl_real,
     "push": stage_push,
     "contact": stage_contact,
+    "people": stage_people,
 }
 
 
