@@ -689,13 +689,7 @@ def stage_people(args: argparse.Namespace, log: Progress) -> StageResult:
     backend = Backend(options["backend"], options["workers"], options["address"])
     manifest = json.loads(data.generate(folder, config, seed=0, backend=backend,
                                         log=lambda s: log(f"people: {s}")).read_text())  # fmt: skip
-    lp = manifest["labelling_procedure"]
-    agree = {}
-    for reading in ("centred_unoccluded", "centred", "printed"):
-        boxes = sum(lp[s][reading]["boxes"] for s in data.SPLITS)
-        right = sum(lp[s][reading]["boxes"] * (lp[s][reading]["correct_pct"] or 0.0) / 100
-                    for s in data.SPLITS)  # fmt: skip
-        agree[reading] = (100.0 * right / boxes if boxes else None, boxes)
+    agree = study.heuristic_agreement(manifest["labelling_procedure"])
     pct, boxes = agree["centred_unoccluded"]
     basis = f"{'full' if args.full else 'quick'} dataset, {boxes} unoccluded boxes"
     out.findings.append(Finding(

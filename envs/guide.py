@@ -134,12 +134,11 @@ class CannyGuideEnv(CannyEnv[dict]):
         return CannyTwin(model=model, floor=floor, noise=noise)
 
     def _place_people(self) -> None:
-        states = [self.follower.state if k == self._index else MA.PersonState(np.zeros(2))
+        """The follower where they are; the other classes' people out of sight (every step:
+        only the follower's pose is computed)."""
+        states = [self.follower.state if k == self._index else None
                   for k in range(len(self.people))]  # fmt: skip
         self.crowd.apply(self.twin.data, states)
-        for k in range(len(self.people)):
-            if k != self._index:
-                self.crowd.hide(self.twin.data, k)
 
     # --- stepping -------------------------------------------------------------------------------
     def _actuate(self, command: np.ndarray) -> None:
@@ -165,12 +164,8 @@ class CannyGuideEnv(CannyEnv[dict]):
     @staticmethod
     def _visible(person_xy, pose) -> bool:
         """Whether the follower is inside the rear camera's horizontal field within 8 m."""
-        cam = G.camera_position(pose)
-        rel = np.asarray(person_xy) - cam
-        bearing = math.atan2(rel[1], rel[0]) - (pose[2] + math.pi)
-        bearing = (bearing + math.pi) % (2 * math.pi) - math.pi
-        half = math.radians(K.COLOR_HFOV_DEG) / 2
-        return abs(bearing) <= half and float(np.hypot(*rel)) <= K.MAX_DEPTH
+        dist, bearing = G.seen_from_rear_camera(person_xy, pose)
+        return abs(bearing) <= math.radians(K.COLOR_HFOV_DEG) / 2 and dist <= K.MAX_DEPTH
 
     def _get_obs(self):
         pose = self.twin.base_pose()

@@ -205,9 +205,7 @@ def plan_scene(
         rate = float(rng.uniform(-0.3, 0.3)) if moving else 0.0
         n = int(rng.integers(1, max_people + 1))
         people, starts = [], []
-        cam = np.array(robot[:2]) + K.CAMERA_FORWARD * np.array(
-            [math.cos(robot[2]), math.sin(robot[2])]
-        )
+        cam = K.lens_xy(*robot)
         for _ in range(n):
             person = MA.random_person(rng)
             clear = PERSON_CLEARANCE.get(person.cls, 0.3)

@@ -201,6 +201,15 @@ def optical_pose(model: mujoco.MjModel, data: mujoco.MjData, camera: str = CAMER
     return data.cam_xpos[cid].copy(), data.cam_xmat[cid].reshape(3, 3) @ _OPTICAL_IN_MJ_CAMERA
 
 
+def lens_xy(x: float, y: float, yaw: float, facing: str = "front") -> np.ndarray:
+    """Ground position of the lens of a robot at (x, y, yaw): CAMERA_FORWARD ahead of the base
+    centre (front) or behind it (rear), as :func:`add_camera` mounts it."""
+    if facing not in FACINGS:
+        raise ValueError(f"facing must be one of {sorted(FACINGS)}, got {facing!r}")
+    sign = 1.0 if facing == "front" else -1.0
+    return np.array([x, y]) + sign * CAMERA_FORWARD * np.array([math.cos(yaw), math.sin(yaw)])
+
+
 def optical_pose_from_odometry(x: float, y: float, yaw: float, facing: str = "front"):
     """The optical frame's world pose (pos, rot) of a robot at (x, y, yaw) on a flat floor:
     Eq. 2.10's ``w T_r * r T_c`` from odometry and the fixed mount of :func:`add_camera`."""
@@ -209,7 +218,7 @@ def optical_pose_from_odometry(x: float, y: float, yaw: float, facing: str = "fr
     a = yaw + FACINGS[facing]
     fwd = np.array([math.cos(a), math.sin(a), 0.0])
     right = np.array([math.sin(a), -math.cos(a), 0.0])
-    pos = np.array([x, y, 0.0]) + CAMERA_FORWARD * fwd + [0.0, 0.0, CAMERA_HEIGHT]
+    pos = np.array([*lens_xy(x, y, yaw, facing), CAMERA_HEIGHT])
     return pos, np.column_stack([right, [0.0, 0.0, -1.0], fwd])
 
 

@@ -26,6 +26,7 @@ import numpy as np
 from canny_twin.robot import camera as K
 from canny_twin.robot.model import Box
 from canny_twin.scenes import mobility_aids as MA
+from canny_twin.scenes.navigation import wrap_angle
 
 LOBBY_X = (-8.0, 8.0)
 LOBBY_Y = (-4.0, 4.0)
@@ -68,18 +69,20 @@ def walls() -> tuple[Box, ...]:
 
 def camera_position(pose) -> np.ndarray:
     """The rear camera's ground position for a robot pose (x, y, yaw)."""
-    x, y, yaw = pose
-    return np.array([x, y]) - K.CAMERA_FORWARD * np.array([math.cos(yaw), math.sin(yaw)])
+    return K.lens_xy(*pose, facing="rear")
+
+
+def seen_from_rear_camera(person_xy, pose) -> tuple[float, float]:
+    """(distance, bearing) of a person from the rear camera: metres on the ground, radians off
+    its optical axis (counter-clockwise positive, in [-pi, pi))."""
+    rel = np.asarray(person_xy, float) - camera_position(pose)
+    bearing = wrap_angle(math.atan2(rel[1], rel[0]) - (pose[2] + math.pi))
+    return float(np.hypot(*rel)), bearing
 
 
 def in_area_of_interest(person_xy, pose) -> bool:
     """Whether a person stands in the area of interest of the rear camera (3 m, +-20 deg)."""
-    cam = camera_position(pose)
-    rel = np.asarray(person_xy, float) - cam
-    dist = float(np.hypot(*rel))
-    axis = pose[2] + math.pi
-    bearing = math.atan2(rel[1], rel[0]) - axis
-    bearing = (bearing + math.pi) % (2 * math.pi) - math.pi
+    dist, bearing = seen_from_rear_camera(person_xy, pose)
     return dist <= AREA_RANGE and abs(bearing) <= AREA_HALF_ANGLE
 
 

@@ -57,12 +57,14 @@ SPEED_RANGES = {
     "walking_frame": (0.3, 0.6),
 }
 PREFIX = "ma"
-GEOM_GROUP = 2  # people render in group 2 (the robot and the rooms use 0 and 1)
+#: People's geom group: 2, one the planar laser skips like the robot's own (rooms are group 0;
+#: people are for the camera, and in CannyGuide-v0 the laser does not see the follower).
+GEOM_GROUP = 2
 
 # --- anthropometry (fractions of height; Winter after Drillis and Contini) ------------------------
 HIP_Z, KNEE_Z, ANKLE_Z = 0.530, 0.285, 0.039
-SHOULDER_Z, CHIN_Z = 0.818, 0.870
-UPPER_ARM, FOREARM, HAND = 0.186, 0.146, 0.108
+SHOULDER_Z = 0.818
+UPPER_ARM, FOREARM = 0.186, 0.146
 SHOULDER_W, HIP_W, FOOT_L = 0.259, 0.191, 0.152
 HEIGHT_RANGE = (1.55, 1.95)  # m, adults
 GIRTH_RANGE = (0.85, 1.3)  # scales widths and depths, not lengths
@@ -279,6 +281,29 @@ def _leg(hip: np.ndarray, h: float, hip_flex: float, knee_flex: float):
     return knee, ankle
 
 
+def walking_legs(body: Body, phase: float, speed: float):
+    """A walker's legs in their frame: hip points, (knee, ankle) per leg (left, right), the
+    pelvis height that keeps the lower foot on the floor, and the legs' (hip, knee) flexions."""
+    h = body.height
+    amp = min(1.2, speed / REF_SPEED)
+    angles = [_gait_angles((phase + 0.5 * i) % 1.0, amp) for i in range(2)]
+    if amp == 0.0:
+        angles = [(0.0, math.radians(3.0))] * 2
+    sides = (1.0, -1.0)
+    legs = [
+        _leg(np.array([0.0, s * HIP_W * h / 2, 0.0]), h, *a)
+        for s, a in zip(sides, angles, strict=True)
+    ]
+    pelvis_z = ANKLE_Z * h - min(leg[1][2] for leg in legs)
+    hip_pts = [np.array([0.0, s * HIP_W * h / 2, pelvis_z]) for s in sides]
+    legs = [(k + [0, 0, pelvis_z], a + [0, 0, pelvis_z]) for k, a in legs]
+    return hip_pts, legs, pelvis_z, angles
+
+
+def _foot_centre(ankle: np.ndarray, h: float) -> np.ndarray:
+    return ankle + [0.3 * FOOT_L * h, 0.0, -0.5 * ANKLE_Z * h]
+
+
 def human_pose(
     body: Body,
     *,
@@ -298,17 +323,7 @@ def human_pose(
     sides = (1.0, -1.0)
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     if mode == "walk":
-        angles = [_gait_angles((phase + 0.5 * i) % 1.0, amp) for i in range(2)]
-        if amp == 0.0:
-            angles = [(0.0, math.radians(3.0))] * 2
-        legs = [
-            _leg(np.array([0.0, s * HIP_W * h / 2, 0.0]), h, *a)
-            for s, a in zip(sides, angles, strict=True)
-        ]
-        lowest = min(leg[1][2] for leg in legs)
-        pelvis_z = ANKLE_Z * h - lowest
-        hip_pts = [np.array([0.0, s * HIP_W * h / 2, pelvis_z]) for s in sides]
-        legs = [(k + [0, 0, pelvis_z], a + [0, 0, pelvis_z]) for k, a in legs]
+        hip_pts, legs, pelvis_z, angles = walking_legs(body, phase, speed)
     elif mode == "sit":
         pelvis_z = SEAT_Z + 0.06
         hip_pts = [np.array([0.05, s * HIP_W * h / 2, pelvis_z]) for s in sides]
@@ -323,7 +338,7 @@ def human_pose(
     for name, hp, (knee, ankle) in zip(("l", "r"), hip_pts, legs, strict=True):
         out[f"thigh_{name}"] = _bone(hp, knee)
         out[f"shank_{name}"] = _bone(knee, ankle)
-        out[f"foot_{name}"] = (ankle + [0.3 * FOOT_L * h, 0.0, -0.5 * ANKLE_Z * h], np.eye(3))
+        out[f"foot_{name}"] = (_foot_centre(ankle, h), np.eye(3))
     pelvis = np.array([hip_pts[0][0], 0.0, pelvis_z])
     out["pelvis"] = (pelvis, np.eye(3))
     trunk = _rot_y(lean if mode == "walk" else -math.radians(5.0))
@@ -352,12 +367,6 @@ def human_pose(
             np.eye(3),
         )
     return out
-
-
-HUMAN_SEGMENTS = (
-    "pelvis", "torso", "neck", "head", "thigh_l", "thigh_r", "shank_l", "shank_r", "foot_l",
-    "foot_r", "upper_l", "upper_r", "fore_l", "fore_r", "hand_l", "hand_r",
-)  # fmt: skip
 
 
 # --- poses of each class --------------------------------------------------------------------------
@@ -430,12 +439,11 @@ def segment_poses(person: MobilityPerson, state: PersonState) -> dict:
         pusher = human_pose(b, phase=state.phase, speed=state.speed, lean=0.1, hands=grips)
         local.update(_transform(pusher, back, np.eye(3), "p_"))
     elif cls == "crutches":
-        local = human_pose(b, phase=state.phase, speed=state.speed, lean=LEAN["crutches"])
+        _, legs, _, _ = walking_legs(b, state.phase, state.speed)
         hands, crutches = [], {}
         for i, (name, s) in enumerate((("l", 1.0), ("r", -1.0))):
             # Each crutch moves with the opposite leg: its tip leads that foot.
-            other = "r" if name == "l" else "l"
-            foot_x = local[f"foot_{other}"][0][0]
+            foot_x = float(_foot_centre(legs[1 - i][1], b.height)[0])
             lift = 0.05 * max(0.0, math.sin(2.0 * math.pi * (state.phase + 0.5 * (1 - i))))
             tip = np.array([foot_x + 0.15, s * (HIP_W * b.height / 2 + CRUTCH_OUT), 0.02 + lift])
             grip = np.array([0.12 + 0.3 * foot_x, s * (SHOULDER_W * b.height / 2 + 0.02),
@@ -444,9 +452,8 @@ def segment_poses(person: MobilityPerson, state: PersonState) -> dict:
             top = grip + 0.2 * axis
             crutches[f"crutch_{name}"] = _bone(tip, top)
             hands.append(grip)
-        arms = human_pose(b, phase=state.phase, speed=state.speed, lean=LEAN["crutches"],
-                          hands=tuple(hands))  # fmt: skip
-        local.update({k: v for k, v in arms.items() if k[:4] in ("uppe", "fore", "hand")})
+        local = human_pose(b, phase=state.phase, speed=state.speed, lean=LEAN["crutches"],
+                           hands=tuple(hands))  # fmt: skip
         local.update(crutches)
     elif cls == "walking_frame":
         if person.rollator or state.speed == 0.0:
@@ -514,7 +521,7 @@ CAP, SPH, BOX, CYL, ELL = (
 )  # fmt: skip
 
 
-def _add_human(spec, prefix: str, b: Body, *, seated: bool = False) -> list[str]:
+def _add_human(spec, prefix: str, b: Body) -> list[str]:
     h, g = b.height, b.girth
     shirt = _material(spec, f"{prefix}shirt", b.shirt, pattern=b.pattern, rgb2=b.shirt2)
     trousers = _material(spec, f"{prefix}trousers", b.trousers)
@@ -663,9 +670,8 @@ def add_mobility_person(spec: mujoco.MjSpec, index: int, person: MobilityPerson)
     """Add person ``index`` to ``spec`` (before compiling): mocap bodies for every segment, their
     geoms named ``ma<index>_...``. Returns the segment body names."""
     prefix = person_prefix(index)
-    seated = person.cls in ("wheelchair", "push_wheelchair")
     human = person.occupant if person.cls == "push_wheelchair" else person.body
-    names = _add_human(spec, prefix, human, seated=seated)
+    names = _add_human(spec, prefix, human)
     if person.cls in ("wheelchair", "push_wheelchair"):
         names += _add_wheelchair(spec, prefix, person)
     if person.cls == "push_wheelchair":
@@ -707,13 +713,18 @@ class MobilityPeople:
             self._mocap.append(ids)
         self.geom_instance = instance_of_geoms(model)
 
-    def apply(self, data: mujoco.MjData, states: list[PersonState] | tuple) -> None:
+    def apply(self, data: mujoco.MjData, states: list[PersonState | None] | tuple) -> None:
         """Set every segment's mocap pose from the people's states (then ``mj_forward`` or
-        ``mj_kinematics`` places the geoms)."""
+        ``mj_kinematics`` places the geoms); a state of None hides that person (:meth:`hide`)
+        without computing a pose."""
         if len(states) != len(self.people):
             raise ValueError(f"{len(self.people)} people but {len(states)} states")
         quat = np.empty(4)
-        for person, state, ids in zip(self.people, states, self._mocap, strict=True):
+        for k, (person, state, ids) in enumerate(zip(self.people, states, self._mocap,
+                                                     strict=True)):  # fmt: skip
+            if state is None:
+                self.hide(data, k)
+                continue
             for name, (p, r) in segment_poses(person, state).items():
                 mid = ids[name]
                 data.mocap_pos[mid] = p

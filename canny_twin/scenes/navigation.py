@@ -50,7 +50,8 @@ YAW_GAIN = 2.0  # 1/s, heading hold
 GOAL_TOLERANCE = 0.1  # m
 
 
-def _wrap(angle: float) -> float:
+def wrap_angle(angle: float) -> float:
+    """``angle`` in [-pi, pi)."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
@@ -252,5 +253,5 @@ def navigation_twist(
     """Body twist (vx, vy, omega) executing the world velocity ``v_world`` (v_r of Eq. 5.6)
     while holding the heading ``yaw_ref``."""
     vx, vy = world_to_body(v_world, yaw)
-    omega = min(max(yaw_gain * _wrap(yaw_ref - yaw), -1.0), 1.0)
+    omega = min(max(yaw_gain * wrap_angle(yaw_ref - yaw), -1.0), 1.0)
     return np.array([vx, vy, omega])

@@ -37,7 +37,9 @@ from canny_twin.learners import people_tracker as pt
 from canny_twin.mobility_classes import CLASSES
 from canny_twin.provenance import REPO, provenance
 from canny_twin.robot import camera as K
+from canny_twin.robot.kinematics import world_to_body
 from canny_twin.scenes import guidance as G
+from canny_twin.scenes.navigation import wrap_angle
 
 RESULTS = REPO / "results"
 PICKUP_SPEED = 0.25  # m/s (Sec. 2.4.4)
@@ -87,6 +89,7 @@ class GuidancePolicy:
     target: float = 0.0
     lost: bool = False
     classes_seen: list = field(default_factory=list)
+    _rel: np.ndarray | None = None  # the follower in the robot frame, at the last frame
 
     def __post_init__(self) -> None:
         self.tracker = pt.PeopleTracker(self.intr)
@@ -133,20 +136,17 @@ class GuidancePolicy:
         world = (
             speed * along - float(np.clip(LATERAL_GAIN * off, -LATERAL_MAX, LATERAL_MAX)) * normal
         )
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        body = np.array([c * world[0] + s * world[1], -s * world[0] + c * world[1]])
+        body = world_to_body(world, pose[2])
         if self.lost:  # turn the front to the path
-            err = math.atan2(along[1], along[0]) - pose[2]
-            omega = K_OMEGA * ((err + math.pi) % (2 * math.pi) - math.pi)
-        else:
-            omega = pt.turn_rate(self._rel, K_OMEGA) if hasattr(self, "_rel") else 0.0
+            omega = K_OMEGA * wrap_angle(math.atan2(along[1], along[0]) - pose[2])
+        else:  # the rear camera to the follower (none seen yet: no turn)
+            omega = 0.0 if self._rel is None else pt.turn_rate(self._rel, K_OMEGA)
         return np.array([body[0], body[1], omega], dtype=np.float32)
 
 
 def _to_robot(xy, pose) -> np.ndarray:
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    d = np.asarray(xy, float) - np.asarray(pose[:2], float)
-    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
+    """A world point in the robot frame (x forward, y left) of ``pose``."""
+    return world_to_body(np.asarray(xy, float) - np.asarray(pose[:2], float), pose[2])
 
 
 def _pose(obs) -> tuple[float, float, float]:

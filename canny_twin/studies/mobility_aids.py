@@ -39,6 +39,21 @@ def depth_histogram(annotations: list[dict]) -> dict[str, int]:
     return out
 
 
+READINGS = ("printed", "centred", "printed_unoccluded", "centred_unoccluded")
+
+
+def heuristic_agreement(labelling_procedure: dict) -> dict[str, tuple[float | None, int]]:
+    """Per reading of Eq. 2.19: (% of boxes where the heuristic picks the person's cluster,
+    boxes) over every split of a manifest's ``labelling_procedure``."""
+    out = {}
+    for reading in READINGS:
+        parts = [labelling_procedure[s][reading] for s in data.SPLITS]
+        boxes = sum(p["boxes"] for p in parts)
+        right = sum(p["boxes"] * (p["correct_pct"] or 0.0) / 100.0 for p in parts)
+        out[reading] = (100.0 * right / boxes if boxes else None, boxes)
+    return out
+
+
 def run(*, quick: bool, seed: int, data_dir: Path, out: Path, backend=None, log=print) -> dict:
     config = data.QUICK if quick else data.MobilityAidsConfig()
     t0 = time.perf_counter()
@@ -63,15 +78,10 @@ def run(*, quick: bool, seed: int, data_dir: Path, out: Path, backend=None, log=
         "provenance": provenance(),
         "wall_s": wall,
     }
-    agree = {}
-    lp = manifest["labelling_procedure"]
-    for reading in ("printed", "centred", "printed_unoccluded", "centred_unoccluded"):
-        boxes = sum(lp[s][reading]["boxes"] for s in data.SPLITS)
-        right = sum(lp[s][reading]["boxes"] * (lp[s][reading]["correct_pct"] or 0.0) / 100.0
-                    for s in data.SPLITS)  # fmt: skip
-        agree[reading] = round(100.0 * right / boxes, 2) if boxes else None
+    both = heuristic_agreement(manifest["labelling_procedure"])
+    agree = {r: None if pct is None else round(pct, 2) for r, (pct, _) in both.items()}
     res["heuristic_agreement_pct"] = agree
-    res["heuristic_boxes"] = {r: sum(lp[s][r]["boxes"] for s in data.SPLITS) for r in agree}
+    res["heuristic_boxes"] = {r: boxes for r, (_, boxes) in both.items()}
     bar = THESIS["heuristic_agreement_pct"]
     res["targets"] = {
         # The thesis' 97.8 % is the bar for the heuristic as it is meant (a dominant cluster);
@@ -98,7 +108,7 @@ def _image(path: Path, size: tuple[int, int] | None) -> np.ndarray:
         return np.asarray(im)
 
 
-def samples(split: data.Split, modality: str, size: tuple[int, int] | None = None) -> list:
+def samples(split: data.Split, modality: str, size: tuple[int, int] | None = None) -> tuple:
     """The split as detector samples (:class:`canny_twin.learners.people_detector.Sample`
     loaders): boxes x0 y0 x1 y1 (DepthJet boxes for DepthJet; scaled to ``size``), class indices,
     depths (NaN: no depth label, Eq. 2.3's p_z = 0)."""
@@ -121,7 +131,7 @@ def samples(split: data.Split, modality: str, size: tuple[int, int] | None = Non
         path, boxes, classes, depths = out[i]
         return pd.Sample(_image(path, size), boxes, classes, depths)
 
-    return [load, len(out)]
+    return load, len(out)
 
 
 def evaluate_detector(model, split: data.Split, modality: str, size=None) -> dict:
