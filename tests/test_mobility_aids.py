@@ -382,3 +382,14 @@ def test_the_optical_pose_from_odometry_is_the_models(facing):
     np.testing.assert_allclose(pos2[:2], pos[:2], atol=1e-9)
     assert pos[2] == pytest.approx(K.CAMERA_HEIGHT, abs=1e-3)  # the base rides 1 mm off zero
     np.testing.assert_allclose(rot2, rot, atol=1e-9)
+
+
+def test_a_standard_walking_frame_moves_without_jumps():
+    person = MA.MobilityPerson("walking_frame", MA.Body(height=1.7), speed=0.5, rollator=False)
+    xs = []
+    for phase in np.linspace(0.0, 1.0, 201):
+        st = MA.PersonState(np.zeros(2), phase=phase % 1.0, speed=person.speed)
+        xs.append(MA.segment_poses(person, st)["frame"][0][0])
+    steps = np.abs(np.diff(xs))
+    assert steps.max() < 0.01  # 5 mm per 1/200 of a cycle at most: no jump at the lift's end
+    assert max(xs) - min(xs) > 0.1  # it does travel a quarter stride

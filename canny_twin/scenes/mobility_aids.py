@@ -459,10 +459,11 @@ def segment_poses(person: MobilityPerson, state: PersonState) -> dict:
         if person.rollator or state.speed == 0.0:
             ahead, lift = FRAME_AHEAD, 0.0
         else:  # a standard frame: lifted and put forward during 30 % of each stride
-            step = stride_length(b.height, state.speed)
             f = state.phase
-            ahead = FRAME_AHEAD + step * ((f / 0.3) if f < 0.3 else (1.0 - (f - 0.3) / 0.7) - 0.5)
-            ahead = FRAME_AHEAD + 0.25 * (ahead - FRAME_AHEAD)
+            # From a quarter stride behind its mean place to a quarter ahead while lifted, back
+            # while it stands and the person walks up to it: continuous over the cycle.
+            saw = f / 0.3 if f < 0.3 else 1.0 - (f - 0.3) / 0.7
+            ahead = FRAME_AHEAD + 0.25 * stride_length(b.height, state.speed) * (saw - 0.5)
             lift = FRAME_LIFT * math.sin(math.pi * f / 0.3) if f < 0.3 else 0.0
         grip_z = 0.49 * b.height
         grips = tuple(np.array([ahead, s * FRAME_HALF_WIDTH, grip_z + lift]) for s in (1.0, -1.0))
