@@ -6,17 +6,21 @@
 #   bash run.sh test [pytest args]         the test suite (headless, a few minutes)
 #   bash run.sh newest [pytest args]       the tests on the newest versions pyproject allows
 #                                          (separate .venv-newest): finds dependency drift
+#   bash run.sh vision [pytest args]       .venv-vision: the lock with torchvision (chapter 2's
+#                                          detector); runs its tests unless given others
 #   bash run.sh lock [pip specs]           rewrite requirements.lock from a fresh resolve
 #                                          (e.g. `bash run.sh lock mujoco==4.0.1`)
 set -euo pipefail
 cd "$(dirname "$0")"
 LOCK=requirements.lock
-# PyTorch with torchvision (chapter 2's Faster R-CNN): these machines carry torch 2.14.1 and
-# torchvision 0.29.1 for Python 3.11 on disk, which pip finds for these exact pins (the CPU-only
-# torch 2.13.0 file there has no torchvision that loads beside it: "operator torchvision::nms
-# does not exist"). 2.14.1 is a CUDA build: it runs on the CPU and uses a GPU where there is
-# one. An unpinned torch would pull a newer multi-GB build. pyproject keeps both ranges open.
-TORCH="torch==2.14.1 torchvision==0.29.1"
+# PyTorch: these machines carry the CPU build torch 2.13.0 on disk, which pip takes for this exact
+# pin (an unpinned torch would pull a newer multi-GB CUDA build); pyproject keeps the range open.
+TORCH="torch==2.13.0"
+# Chapter 2's detector needs torchvision, and no torchvision loads beside the CPU-only 2.13.0
+# ("operator torchvision::nms does not exist"). The disk also carries torch 2.14.1 with
+# torchvision 0.29.1 for Python 3.11: a CUDA build, 5.5 GB in a venv, so it lives in its own
+# .venv-vision (bash run.sh vision) and the default set-up and CI stay at 2.5 GB.
+VISION_TORCH="torch==2.14.1 torchvision==0.29.1"
 
 say() { echo "set-up: $*" >&2; }
 
@@ -25,6 +29,16 @@ pip_quiet() {  # pip into venv $1 with its output in $1/setup.log, shown only wh
   if ! "$venv/bin/python" -m pip "$@" >>"$venv/setup.log" 2>&1; then
     tail -n 40 "$venv/setup.log" >&2
     echo "set-up: pip $* failed; the whole log is $venv/setup.log" >&2
+    exit 1
+  fi
+}
+
+need_disk() {  # need_disk DIR GB: stop with a clear message unless DIR's disk has GB free
+  local dir="$1" gb="$2" free
+  mkdir -p "$dir"
+  free=$(df -Pk "$dir" | awk 'NR == 2 {print int($4 / 1048576)}')
+  if [ "$free" -lt "$gb" ]; then
+    say "error: installing into $dir needs about $gb GB of free disk; $(df -Ph "$dir" | awk 'NR == 2 {print $4}') is free there"
     exit 1
   fi
 }
@@ -76,6 +90,7 @@ setup() {  # .venv holds exactly requirements.lock plus this package (editable)
   if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
     say "$venv already holds $LOCK ($(grep -c '==' "$LOCK") packages)"
   else
+    need_disk "$venv" 3
     make_venv "$venv"
     say "installing $LOCK ($(grep -c '==' "$LOCK") pinned packages) into $venv"
     pip_quiet "$venv" install -r "$LOCK"
@@ -88,11 +103,11 @@ setup() {  # .venv holds exactly requirements.lock plus this package (editable)
 
 newest() {  # .venv-newest: the newest versions pyproject allows, torch pinned as above
   local venv=.venv-newest
+  need_disk "$venv" 3
   make_venv "$venv"
   say "installing the newest allowed versions into $venv"
   # every dependency at its newest allowed release except torch, kept at the CPU build (an
   # eager upgrade would replace it with the multi-GB CUDA build)
-  # shellcheck disable=SC2086  # $TORCH is two pins
   pip_quiet "$venv" install --upgrade --upgrade-strategy eager -e ".[dev,ray]" $TORCH
   pip_quiet "$venv" check
   "$venv/bin/python" -m pip freeze --exclude-editable | sed 's/+[a-z0-9.]*$//' | sort -f >"$venv/freeze.txt"
@@ -101,12 +116,30 @@ newest() {  # .venv-newest: the newest versions pyproject allows, torch pinned a
   choose_gl "$venv"
 }
 
+vision() {  # .venv-vision: the lock with torch 2.14.1 + torchvision 0.29.1 (see VISION_TORCH)
+  local venv=.venv-vision stamp=.venv-vision/.canny-twin-installed want
+  want="$(cat "$LOCK" pyproject.toml | sha256sum | cut -d' ' -f1)"
+  if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
+    say "$venv already holds $LOCK with $VISION_TORCH"
+  else
+    need_disk "$venv" 8
+    make_venv "$venv"
+    say "installing $LOCK with $VISION_TORCH into $venv (5.5 GB, a few minutes)"
+    grep -v '^torch==' "$LOCK" >"$venv/lock-without-torch.txt"
+    # shellcheck disable=SC2086  # two pins
+    pip_quiet "$venv" install -r "$venv/lock-without-torch.txt" $VISION_TORCH
+    pip_quiet "$venv" install --no-deps -e .
+    pip_quiet "$venv" check
+    echo "$want" >"$stamp"
+  fi
+  choose_gl "$venv"
+}
+
 lock() {  # resolve pyproject (+ extra pins) in a scratch venv and write requirements.lock
   local venv
   venv="$(mktemp -d)/venv"
   make_venv "$venv"
   say "resolving pyproject.toml${*:+ with $*} in $venv"
-  # shellcheck disable=SC2086  # $TORCH is two pins
   pip_quiet "$venv" install $TORCH
   pip_quiet "$venv" install -e ".[dev,ray]" "$@"
   {
@@ -125,7 +158,10 @@ case "${1:-}" in
   reproduce) shift; setup; exec .venv/bin/canny-twin reproduce "$@" ;;
   test) shift; setup; exec .venv/bin/python -m pytest "$@" ;;
   newest) shift; newest; exec .venv-newest/bin/python -m pytest "$@" ;;
+  vision) shift; vision
+    [ $# -gt 0 ] || set -- tests/test_people_detector.py
+    exec .venv-vision/bin/python -m pytest "$@" ;;
   lock) shift; lock "$@" ;;
-  *) echo "usage: bash run.sh reproduce [--full] | test [pytest args] | newest [pytest args] | lock [pip specs]" >&2
+  *) echo "usage: bash run.sh reproduce [--full] | test [pytest args] | newest [pytest args] | vision [pytest args] | lock [pip specs]" >&2
      exit 2 ;;
 esac

@@ -22,6 +22,7 @@ LOCK_FILE = REPO / "requirements.lock"
 PACKAGES = (
     "mujoco",
     "torch",
+    "torchvision",  # the optional extra `vision` (chapter 2's detector): "missing" without it
     "numpy",
     "scipy",
     "gymnasium",

@@ -51,6 +51,8 @@ FORMAT = "canny_twin.people_detector/1"
 
 
 def _torchvision():
+    """torchvision's detection parts, imported on first use: torchvision is the optional extra
+    ``vision`` (the default set-up's CPU-only torch 2.13.0 has none that loads)."""
     try:
         import torchvision  # noqa: F401
         from torchvision.models.detection import FasterRCNN
@@ -58,9 +60,19 @@ def _torchvision():
     except (ImportError, RuntimeError) as err:  # RuntimeError: torchvision built for another torch
         raise RuntimeError(
             "the people detector needs torchvision matching the installed torch "
-            f"({torch.__version__}): {err}"
+            f"({torch.__version__}): {err}. Install it with `bash run.sh vision` (.venv-vision: "
+            "the lock with torch 2.14.1 + torchvision 0.29.1) or `pip install 'canny-twin[vision]'`"
         ) from err
     return FasterRCNN, rh
+
+
+def torchvision_available() -> bool:
+    """Whether the detector can be built here (torchvision imports beside this torch)."""
+    try:
+        _torchvision()
+    except RuntimeError:
+        return False
+    return True
 
 
 def depth_loss(pred: torch.Tensor, target: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:

@@ -10,6 +10,11 @@ from canny_twin.learners import people_detector as pd
 from canny_twin.robot.camera import Intrinsics
 
 SIZE = {"min_size": 96, "max_size": 128}
+# torchvision is the optional extra `vision`: the default set-up (CPU torch 2.13.0) has none, and
+# `bash run.sh vision` runs this file in .venv-vision, where none of these skip
+needs_torchvision = pytest.mark.skipif(
+    not pd.torchvision_available(), reason="torchvision not installed here: bash run.sh vision"
+)
 
 
 def test_depth_loss_is_eq_2_3_over_foreground_proposals_with_a_depth_label():
@@ -35,6 +40,7 @@ def _sample(rng, classes=(0,)) -> pd.Sample:
     return pd.Sample(image, np.array(boxes, float), np.array(classes), np.array(depths, float))
 
 
+@needs_torchvision
 @pytest.mark.parametrize("backbone", pd.BACKBONES)
 def test_both_backbones_train_and_detect_with_a_depth_per_box(backbone):
     torch.manual_seed(0)
@@ -54,6 +60,7 @@ def test_both_backbones_train_and_detect_with_a_depth_per_box(backbone):
     assert n == 0 or det["classes"].min() >= 0 and det["classes"].max() < len(pd.CLASSES)
 
 
+@needs_torchvision
 @pytest.mark.slow  # about 4 min on 2 busy CPU cores (seconds on a GPU)
 def test_a_detector_learns_one_image_with_its_depth():
     cfg = pd.DetectorConfig(iterations=60, batch=1, lr=0.01, warmup=10, proposals_train=100,
@@ -66,6 +73,7 @@ def test_a_detector_learns_one_image_with_its_depth():
     assert last["loss_depth"] < 0.3 * first["loss_depth"]
 
 
+@needs_torchvision
 def test_save_and_load_give_the_same_detections(tmp_path):
     torch.manual_seed(0)
     cfg = pd.DetectorConfig(**SIZE)
@@ -108,3 +116,19 @@ def test_bad_inputs_are_refused():
         pd.to_image(np.zeros((10, 10), np.uint8), "cpu")
     with pytest.raises(ValueError, match="at least one sample"):
         pd.train(lambda i: None, 0)
+
+
+def test_without_torchvision_the_detector_says_how_to_install_it(monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_torchvision(name, *args, **kwargs):
+        if name.startswith("torchvision"):
+            raise ImportError(f"No module named {name!r}")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_torchvision)
+    assert pd.torchvision_available() is False
+    with pytest.raises(RuntimeError, match="bash run.sh vision"):
+        pd.build_detector("mobilenet")
