@@ -22,7 +22,6 @@ LOCK_FILE = REPO / "requirements.lock"
 PACKAGES = (
     "mujoco",
     "torch",
-    "torchvision",  # the optional extra `vision` (chapter 2's detector): "missing" without it
     "numpy",
     "scipy",
     "gymnasium",
