@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from canny_twin.robot import constants as C
 from canny_twin.scenes import hallway
 from canny_twin.scenes import people as people_model
 from canny_twin.scenes.passing import HallwayScene
@@ -42,6 +43,21 @@ def test_person_in_reach_with_violated_preference_pushes_through_contact(scene) 
     _, rot = scene.twin.sensor_frame()
     ft = rot @ scene.twin.read().ft[:3]
     assert np.sign(ft[1]) == np.sign(force[1]) and abs(ft[1]) > 5.0
+
+
+def test_a_press_rises_to_the_participants_strength_and_holds_it(scene) -> None:
+    # the robot stands (zero twist) beside a person who wants it further away: from the first
+    # touch the hand's force rises over PUSH_RISE_S (smoothstep) to push_strength_n, 25 N
+    events = _hold(scene, (0.6, -0.3), steps=150)
+    f = np.array([np.linalg.norm(e.force[:2]) for e in events])
+    first = int(np.argmax(f > 0.5))
+    rise = round(people_model.PUSH_RISE_S * C.CONTROL_HZ)
+    assert 0 < first < 60
+    assert f[first + rise // 3] < 0.6 * PUSHER.push_strength_n  # still rising a third in
+    held = f[first + 2 * rise :]
+    assert np.all(np.abs(held - PUSHER.push_strength_n) < 0.05 * PUSHER.push_strength_n)
+    assert f.max() < 1.1 * PUSHER.push_strength_n  # no impact spike on a standing robot
+    assert scene.people[0].pushes == 1
 
 
 def test_person_out_of_reach_does_not_push(scene) -> None:

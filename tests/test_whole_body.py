@@ -113,3 +113,5 @@ def test_targets_mark_what_the_sections_measured() -> None:
     assert not met["push_force_p95_le_50.ft"] and met["push_force_p95_le_50.tdnn"]
     assert not met["k_negative_within_2x.ft"] and met["k_negative_within_2x.tdnn"]
     assert "table4_1_filtered_ap_not_worse" not in met
+    res["push"]["tdnn"]["min_dist_error_m"] = 0.3  # the same k from runs that miss 0.1 m
+    assert not wb.targets(res)["k_negative_within_2x.tdnn"]

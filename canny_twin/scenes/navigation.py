@@ -18,9 +18,10 @@ The interaction force comes from a selectable source (:func:`force_source`):
   robot never sees such impulses: its mount elasticity and its filter low-pass them;
 * ``"tdnn"``: the robot's contact perception (:class:`~canny_twin.robot.perception.
   ContactPerception`, the shipped TDNN of chapter 3): its external-force estimate in the sensor
-  frame, rotated into the world plane. The TDNN removes the shell's inertia and rocking itself
-  and reports no force without a push (its estimate is p(push) times the wrench), so there is
-  no low-pass and no dead band to tune;
+  frame, rotated into the world plane, while the TDNN reports a push (p above
+  ``perception.PUSH_PROBABILITY``), zero otherwise. The TDNN removes the shell's inertia and
+  rocking itself, so there is no low-pass and no dead band to tune; the gate keeps its estimate
+  of a base that yields and brakes between pushes out of v_c = k F (ungated, that loop ran away);
 * ``"ft"``: the F/T reading, rotated into the world plane, with the shell's inertial force
   compensated from the IMU, low-passed and with a dead band (:class:`FtForceFilter`);
 * any object with ``update(ft, imu) -> (wrench, p)`` (a force filter of ``canny_twin.learners``:
@@ -234,7 +235,14 @@ class ForceFeedback:
         reading = twin.read()
         _, rotation = twin.sensor_frame()
         if self._perception is not None:
-            return (rotation @ self._perception.read(reading).wrench[:3])[:2]
+            percept = self._perception.read(reading)
+            # only while the TDNN reports a push (its p, the F/T path's dead band in kind):
+            # between pushes its estimate on a base that yields and brakes is not zero, and
+            # v_c = k F on it closed a loop that ran estimates of 300 N with no hand on the shell
+            # and drove the robot into the wall (half the twin study's runs missed the goal)
+            if not percept.push:
+                return np.zeros(2)
+            return (rotation @ percept.wrench[:3])[:2]
         if self._ft is not None:
             return self._ft.update_world(reading.ft, reading.imu_acc, rotation)
         if isinstance(self.source, ExternalForceEstimator):

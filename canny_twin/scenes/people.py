@@ -22,8 +22,12 @@ lateral offset; once past, its distance. When that falls more than the tolerance
 preferred distance the person intervenes: raises the arm towards the robot and, once the shell
 is within reach, pushes it sideways (towards the preferred side, or away from the person when
 the robot is already clearly on the other side) until the predicted distance is comfortable
-again (hysteresis). The hand target is the far side of the shell from the push direction plus
-a depth that makes the servo press with the participant's push strength.
+again (hysteresis). The arm's position servos bring the hand to the shell (aiming
+:data:`APPROACH_DEPTH` into it, a light touch); from the first touch the arm presses with a
+force instead, torques J^T F with F rising over :data:`PUSH_RISE_S` to the participant's push
+strength (15-35 N, within the thesis' pushes of 0-50 N, Sec. 3.5.1), and the hand rides along
+with a shell that slides past. The contact forces this gives are reported beside the thesis'
+by ``benchmarks/whole_body.py --sections push`` (``push_force_n``).
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ import mujoco
 import numpy as np
 
 from canny_twin.robot import constants as C
+from canny_twin.scenes.force_stick import MAX_PUSH_FORCE
 
 # --- body (metres, kg) --------------------------------------------------------------------------
 LEG_HEIGHT = 0.9
@@ -57,8 +62,7 @@ SERVO_TORQUE = 45.0  # N m, torque limit of each arm servo in the compiled model
 #: limit a shell running into the hand meets the full servo (45 N m: over 100 N at the hand),
 #: the 1.3 m tall robot is tipped over and a ground-truth force source bounces it off the hand.
 PUSH_HEADROOM = 1.5
-#: Cartesian stiffness of the hand at typical pushing poses (about kp / lever^2), N/m; the hand
-#: target is placed push_strength / HAND_STIFFNESS beyond the shell surface.
+#: Cartesian stiffness of the servoed hand at typical pushing poses (about kp / lever^2), N/m.
 HAND_STIFFNESS = 900.0
 HAND_Z = 1.05  # height at which people push the shell (its upper half: shell spans 0.3-1.3 m)
 REST_POSE = np.array([0.0, 1.45, 0.0])  # shoulder yaw, pitch (down), elbow: arm hanging
@@ -80,12 +84,12 @@ APPROACH_SPEED = 0.5
 PUSH_BLENDS = (0.0, 0.25, 0.5, 0.75, 1.0)
 #: Contact time constant (solref) of the hand on the shell, s (see :func:`add_person`).
 HAND_CONTACT_TIMECONST = 0.05
-#: Time constant of the press-force regulation (see :meth:`Person.observe_contact`), s.
-PUSH_FORCE_TAU = 0.2
-#: How far (m) the regulated hand may give way behind the shell surface: an arm stretched along
-#: the line of the force transmits it to the (static) body without any servo torque, so only
-#: giving way bounds the force of a robot that drives into a stretched arm.
-MAX_YIELD = 0.08
+#: How far beyond the shell surface a reaching hand aims, m: a light touch of about
+#: HAND_STIFFNESS * APPROACH_DEPTH = 9 N before the press takes over (see Person.act).
+APPROACH_DEPTH = 0.01
+#: Rise of a press from first touch to the participant's push strength (smoothstep), s: the
+#: middle of the force stick's 0.15-0.5 s presses (scenes.force_stick), an assumption.
+PUSH_RISE_S = 0.3
 #: Contact gaps shorter than this count as one push, s.
 PUSH_MERGE_GAP = 0.3
 
@@ -383,6 +387,12 @@ def _ik(local: np.ndarray) -> np.ndarray:
     return np.array([yaw, pitch, elbow])
 
 
+def press_target(strength_n: float, since_touch_s: float, rise_s: float = PUSH_RISE_S) -> float:
+    """The force a pressing hand pushes with ``since_touch_s`` after it touched, N."""
+    x = min(max(since_touch_s / rise_s, 0.0), 1.0)
+    return strength_n * x * x * (3.0 - 2.0 * x)
+
+
 @dataclass
 class PushEvent:
     """What a person did in the last control step."""
@@ -437,6 +447,14 @@ class Person:
         self.hand_geoms = ids(mujoco.mjtObj.mjOBJ_GEOM, "hand")
         self.actuators = np.stack([ids(mujoco.mjtObj.mjOBJ_ACTUATOR, j) for j in JOINTS], axis=1)
         self.shoulder_local = np.array([[0.0, SHOULDER_Y], [0.0, -SHOULDER_Y]])
+        # each arm's joint dofs (the hand's Jacobian columns) and its servos' position gains:
+        # a pressing hand is driven by torques J^T F instead (see act)
+        joints = model.actuator_trnid[self.actuators, 0]
+        self._dofs = model.jnt_dofadr[joints]
+        self._hand_body = model.geom_bodyid[self.hand_geoms]
+        self._servo_gain = model.actuator_gainprm[self.actuators, 0].copy()
+        self._servo_bias = model.actuator_biasprm[self.actuators, :3].copy()
+        self._jac = np.zeros((3, model.nv))
         self._wrench = np.zeros(6)
         self.participant = participant
         self.reset()
@@ -462,7 +480,7 @@ class Person:
         self._last_contact_t = -math.inf
         self.event = PushEvent()
         self._hand_cmd = np.tile(REST_HAND, (2, 1))  # commanded hand points, shoulder frames
-        self._depth = self._participant.push_strength_n / HAND_STIFFNESS  # press depth, m
+        self._press_t0 = -math.inf  # when the current push first touched, s
 
     def rest(self, data: mujoco.MjData) -> None:
         """Put both arms at rest (servo targets and joint positions)."""
@@ -506,7 +524,7 @@ class Person:
                 reach = math.hypot(float(np.linalg.norm(touch - shoulder)), dz) + HAND_RADIUS
                 if reach <= p.reach_m:
                     break
-            target = touch + normal * self._depth
+            target = touch + normal * APPROACH_DEPTH
             event.in_reach = reach <= p.reach_m
             if not event.in_reach:  # reach out towards it as far as the person is willing
                 rel_t = np.r_[touch - shoulder, dz]
@@ -522,8 +540,29 @@ class Person:
         speed = np.maximum(HAND_SPEED * np.minimum(1.0, dist / APPROACH_DISTANCE), APPROACH_SPEED)
         self._hand_cmd += step * np.minimum(1.0, speed * dt / np.maximum(dist, 1e-9))
         self._keep_out_of_shell(np.asarray(robot_xy, float), pressing=arm if self.engaged else -1)
-        data.ctrl[self.actuators[0]] = _ik(self._hand_cmd[0]) - REST_POSE
-        data.ctrl[self.actuators[1]] = _ik(self._hand_cmd[1]) - REST_POSE
+        # the hand presses with a force from its first touch on, through the short gaps a
+        # yielding shell opens (PUSH_MERGE_GAP), until the person stops intervening
+        touching = data.time - self._last_contact_t <= PUSH_MERGE_GAP
+        pressing = arm if self.engaged and event.in_reach and touching else -1
+        for a in range(2):
+            acts = self.actuators[a]
+            if a == pressing:
+                # press with a force: the arm's actuators become motors with torques J^T F and
+                # no servo damping (only the joints' own), so the hand rides along with a shell
+                # that slides past it; with the servo's damping the arm held the hand against
+                # the moving shell, and the friction (0.8) added up to 28 % to |F| (p95 52 N
+                # where the press asked for at most 40 N)
+                self.model.actuator_gainprm[acts, 0] = 1.0
+                self.model.actuator_biasprm[acts, :3] = 0.0
+                strength = min(self._participant.push_strength_n, MAX_PUSH_FORCE)
+                force = press_target(strength, data.time - self._press_t0) * np.r_[normal, 0.0]
+                hand = data.geom_xpos[self.hand_geoms[a]]
+                mujoco.mj_jac(self.model, data, self._jac, None, hand, int(self._hand_body[a]))
+                data.ctrl[acts] = self._jac[:, self._dofs[a]].T @ force
+            else:
+                self.model.actuator_gainprm[acts, 0] = self._servo_gain[a]
+                self.model.actuator_biasprm[acts, :3] = self._servo_bias[a]
+                data.ctrl[acts] = _ik(self._hand_cmd[a]) - REST_POSE
         self.event = event
         return event
 
@@ -541,7 +580,7 @@ class Person:
             world = shoulder + self._rot @ self._hand_cmd[a, :2]
             rel = world - robot_xy
             radius = float(np.linalg.norm(rel))
-            floor = surface - max(self._depth, 0.0) if a == pressing else surface + 0.02
+            floor = surface - APPROACH_DEPTH if a == pressing else surface + 0.02
             if radius >= floor:
                 continue
             out = rel / radius if radius > 1e-6 else -self.left
@@ -570,18 +609,8 @@ class Person:
         if contact:
             if data.time - self._last_contact_t > PUSH_MERGE_GAP:
                 self.pushes += 1
+                self._press_t0 = data.time
             self._last_contact_t = data.time
         self.event.contact = contact
         self.event.force = force
-        # People press with a force, not to a position: the press depth follows the measured
-        # force towards push_strength_n (time constant PUSH_FORCE_TAU), so a shell that runs
-        # into the hand or a servo that overshoots does not turn into a 100 N shove.
-        nominal = self._participant.push_strength_n / HAND_STIFFNESS
-        if contact:
-            error = self._participant.push_strength_n - float(np.linalg.norm(force[:2]))
-            rate = min(1.0, 1.0 / (C.CONTROL_HZ * PUSH_FORCE_TAU))
-            self._depth = float(np.clip(self._depth + rate * error / HAND_STIFFNESS,
-                                        -MAX_YIELD, 2.0 * nominal))  # fmt: skip
-        else:
-            self._depth = nominal
         return self.event

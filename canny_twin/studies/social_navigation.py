@@ -90,8 +90,15 @@ def run_real(*, data: Path | None, quick: bool, seed: int, out: Path) -> dict:
             costmap.cell_centres(path), person=person_xy, start=start_xy, goal=goal_xy
         )
 
+    # the same IRL on the first cycle's demonstrations (the robot's straight paths pushed
+    # aside): where the real study's k comes from, for the twin's k (issue 17 item 3)
+    first = [mi.GridDemo(path=d.grid_path, people=d.people_cells) for d in real.cycle("passing_1")]
+    first_result = mi.maxent_irl(
+        free=free, demos=first, config=config, resolution=costmap.resolution
+    )
     pub = np.array(mi.PUBLISHED_PASSING_2)
     section = {
+        "params_passing_1": dict(zip(mi.PARAM_NAMES, map(float, first_result.theta), strict=True)),
         "params": dict(zip(mi.PARAM_NAMES, map(float, result.theta), strict=True)),
         "params_published": PUBLISHED["params"],
         "params_rel_error": dict(
@@ -226,6 +233,8 @@ def _print_real(section: dict) -> None:
         rel = 100 * section["params_rel_error"][name]
         print(f"{'param ' + name:<28}{ref:>20.4f}{ours:>14.4f} ({rel:+.3f}%)")
     print(f"{'iterations':<28}{'~' + str(PUBLISHED['iterations']):>20}{section['iterations']:>20}")
+    first = ", ".join(f"{k} {v:.3f}" for k, v in section["params_passing_1"].items())
+    print(f"{'passing_1 (first cycle)':<28}{'-':>20}   {first}")
     print(
         f"{'wall time [s]':<28}{'< 120 (thesis)':>20}{section['wall_s']:>20.3f}"
         f"   target <= {TARGET_WALL_S}"

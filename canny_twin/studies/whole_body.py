@@ -42,6 +42,7 @@ from canny_twin.atomic import write_json
 from canny_twin.backends import Backend, run_shards
 from canny_twin.cli_args import add_backend_arguments, backend_from_args
 from canny_twin.provenance import REPO, provenance
+from canny_twin.studies.social_navigation import TWIN_TARGET_MIN_DIST_ERROR_M
 
 RESULTS = REPO / "results"
 SECTIONS = ("false_alarms", "table4_1", "push")
@@ -224,7 +225,8 @@ def targets(res: dict) -> dict[str, bool]:
     the filtered perception's Table 4.1 AP within 2 points of the raw reading's or better (the
     learned map does not lose by it); push following on the TDNN learns the passing distance as
     well as the F/T path (error within 0.05 m); the hands' p95 within the thesis' 50 N; k < 0
-    within a factor of 2 of the real study's -0.87."""
+    within a factor of 2 of the real study's -0.87, counted only where the learned passing distance
+    meets chapter 5's 0.1 m."""
     met: dict[str, bool] = {}
     fa = res.get("false_alarms")
     if fa:
@@ -247,8 +249,11 @@ def targets(res: dict) -> dict[str, bool]:
         for source in FORCE_SOURCES:
             p95 = push[source]["push_force_n"]["p95"]
             met[f"push_force_p95_le_50.{source}"] = p95 is not None and p95 <= THESIS_PUSH_MAX_N
-            k = push[source]["theta_mean"][-1]
-            met[f"k_negative_within_2x.{source}"] = REAL_K * 2 <= k <= REAL_K / 2
+            # a k learned from runs that miss chapter 5's passing distance is not a finding
+            k, error = push[source]["theta_mean"][-1], push[source]["min_dist_error_m"]
+            met[f"k_negative_within_2x.{source}"] = (
+                REAL_K * 2 <= k <= REAL_K / 2 and error <= TWIN_TARGET_MIN_DIST_ERROR_M
+            )
     return met
 
 
