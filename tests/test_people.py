@@ -106,3 +106,10 @@ def test_preferred_path_passes_at_the_preferred_distance_on_the_preferred_side()
             left=np.array([0, 1.0]),
         )
     )
+
+
+def test_a_person_eases_off_a_robot_that_starts_to_tip() -> None:
+    e = people_model.EASE_OFF_TILT
+    assert people_model.ease_off(0.0) == 1.0 and people_model.ease_off(e) == 1.0
+    assert people_model.ease_off(1.5 * e) == pytest.approx(0.5)
+    assert people_model.ease_off(2.0 * e) == 0.0 and people_model.ease_off(math.pi) == 0.0

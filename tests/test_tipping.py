@@ -79,3 +79,29 @@ def test_every_env_ends_the_episode_when_the_robot_tips(env_id: str) -> None:
     env.close()
     if env_id == "CannyForce-v0":  # an open floor: nothing but the fall can end the drive
         assert ended_tipped, f"{env_id}: the sign-flip drive did not end tipped"
+
+
+@pytest.mark.parametrize(
+    ("direction_deg", "force_n", "tips"),
+    [(0.0, 24.0, False), (0.0, 27.0, True), (60.0, 50.0, False)],
+)
+def test_a_steady_push_at_hand_height_tips_the_standing_robot_past_the_static_limit(
+    direction_deg: float, force_n: float, tips: bool
+) -> None:
+    """A push held at the simulated people's hand height on a robot whose wheels hold still: the
+    couple F * HAND_Z against m g * (support edge) tips it at m g EDGE / HAND_Z = 27 N towards
+    the nearest edge (+x, between two wheels) and at twice that towards a wheel (60 deg), the
+    figures scenes.people.EASE_OFF_TILT's comment gives."""
+    from canny_twin.scenes import people
+
+    twin = CannyTwin(seed=0)
+    twin.reset()
+    d = np.array([math.cos(math.radians(direction_deg)), math.sin(math.radians(direction_deg)), 0])
+    tilt = 0.0
+    for k in range(150):  # 0.5 s ramp, then held: 3 s
+        x = twin.base_pose()
+        point = np.array([x[0], x[1], people.HAND_Z]) - d * C.SHELL_INRADIUS
+        twin.apply_force(point, force_n * min(1.0, k / 25) * d)
+        twin.step(np.zeros(3))
+        tilt = max(tilt, twin.tilt())
+    assert (tilt > C.TIPPED_TILT) is tips, math.degrees(tilt)

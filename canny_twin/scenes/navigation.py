@@ -240,9 +240,7 @@ class ForceFeedback:
             # between pushes its estimate on a base that yields and brakes is not zero, and
             # v_c = k F on it closed a loop that ran estimates of 300 N with no hand on the shell
             # and drove the robot into the wall (half the twin study's runs missed the goal)
-            if not percept.push:
-                return np.zeros(2)
-            return (rotation @ percept.wrench[:3])[:2]
+            return (rotation @ percept.wrench[:3])[:2] if percept.push else np.zeros(2)
         if self._ft is not None:
             return self._ft.update_world(reading.ft, reading.imu_acc, rotation)
         if isinstance(self.source, ExternalForceEstimator):

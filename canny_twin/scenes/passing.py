@@ -128,9 +128,9 @@ class HallwayScene:
 
     def people_act(self) -> None:
         """Every person decides and sets their arm servos (before the twin steps)."""
-        xy = self.twin.base_pose()[:2]
+        xy, tilt = self.twin.base_pose()[:2], self.twin.tilt()
         for person in self.people:
-            person.act(self.twin.data, xy, dt=self.twin.control_dt)
+            person.act(self.twin.data, xy, dt=self.twin.control_dt, tilt=tilt)
 
     def observe(self) -> np.ndarray:
         """After a step: each person's contact (pushes counted); total hand force, world (3,)."""
@@ -151,6 +151,7 @@ class PassRecord:
     reached: bool
     duration_s: float
     discomfort: float  # time integral of the first person's discomfort, m s
+    tipped: bool = False  # the base tilted past C.TIPPED_TILT: the pass ended there
 
 
 def run_pass(
@@ -174,7 +175,7 @@ def run_pass(
     feedback.reset(twin)
     xs, fs = [], []
     discomfort = 0.0
-    reached = False
+    reached = tipped = False
     hand = np.zeros(3)  # the hands' force after the previous step (what "contact" reads)
     for _ in range(round(max_time / twin.control_dt)):
         pose = twin.base_pose()
@@ -193,6 +194,9 @@ def run_pass(
         fs.append(hand[:2])
         if scene.people:
             discomfort += scene.people[0].event.discomfort_m * twin.control_dt
+        if twin.tilt() > C.TIPPED_TILT:  # as the environments do: a tipped robot's run is over
+            tipped = True
+            break
     return PassRecord(
         xy=np.array(xs),
         force=np.array(fs),
@@ -201,6 +205,7 @@ def run_pass(
         reached=reached,
         duration_s=len(xs) * twin.control_dt,
         discomfort=discomfort,
+        tipped=tipped,
     )
 
 

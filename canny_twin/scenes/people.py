@@ -90,6 +90,12 @@ APPROACH_DEPTH = 0.01
 #: Rise of a press from first touch to the participant's push strength (smoothstep), s: the
 #: middle of the force stick's 0.15-0.5 s presses (scenes.force_stick), an assumption.
 PUSH_RISE_S = 0.3
+#: A person pressing a robot that starts to tip (its base tilting, a wheel lifting) eases off,
+#: linearly to nothing at this tilt, rad (an assumption: people feel the shell give way). The
+#: twin statically tips under a steady horizontal push of 27-54 N at HAND_Z (support edge to
+#: vertex, constants.TIPPED_TILT's geometry), within the participants' 15-35 N; a hand pressing
+#: with a force, unlike one held at a depth, would otherwise follow the shell over.
+EASE_OFF_TILT = math.radians(5.0)
 #: Contact gaps shorter than this count as one push, s.
 PUSH_MERGE_GAP = 0.3
 
@@ -387,6 +393,12 @@ def _ik(local: np.ndarray) -> np.ndarray:
     return np.array([yaw, pitch, elbow])
 
 
+def ease_off(tilt: float) -> float:
+    """The fraction of their push strength a person keeps pressing with while the robot's base
+    tilts by ``tilt`` (rad): all of it up to :data:`EASE_OFF_TILT`, none from twice that on."""
+    return min(max(2.0 - tilt / EASE_OFF_TILT, 0.0), 1.0)
+
+
 def press_target(strength_n: float, since_touch_s: float, rise_s: float = PUSH_RISE_S) -> float:
     """The force a pressing hand pushes with ``since_touch_s`` after it touched, N."""
     x = min(max(since_touch_s / rise_s, 0.0), 1.0)
@@ -490,9 +502,12 @@ class Person:
         """The person's predicted passing distance of the robot (see the module docstring)."""
         return predicted_distance(robot_xy, self.xy, course=self.course, left=self.left)
 
-    def act(self, data: mujoco.MjData, robot_xy: np.ndarray, *, dt: float = 0.02) -> PushEvent:
+    def act(
+        self, data: mujoco.MjData, robot_xy: np.ndarray, *, dt: float = 0.02, tilt: float = 0.0
+    ) -> PushEvent:
         """Decide (hysteresis on the predicted distance) and set the arm servo targets; ``dt`` is
-        the control period (the commanded hand point moves at most HAND_SPEED * dt)."""
+        the control period (the commanded hand point moves at most HAND_SPEED * dt), ``tilt``
+        the robot base's tilt (rad): a pressing person eases off a robot that starts to tip."""
         p = self.participant
         predicted = self.predicted(robot_xy)
         short = discomfort(p, predicted)
@@ -555,6 +570,7 @@ class Person:
                 self.model.actuator_gainprm[acts, 0] = 1.0
                 self.model.actuator_biasprm[acts, :3] = 0.0
                 strength = min(self._participant.push_strength_n, MAX_PUSH_FORCE)
+                strength *= ease_off(tilt)
                 force = press_target(strength, data.time - self._press_t0) * np.r_[normal, 0.0]
                 hand = data.geom_xpos[self.hand_geoms[a]]
                 mujoco.mj_jac(self.model, data, self._jac, None, hand, int(self._hand_body[a]))

@@ -196,6 +196,7 @@ def push_section(participants: int, seed: int, backend: Backend, log=print) -> d
             "min_dist_bias_m": float(np.mean(errors)),
             "pushes_per_run": float(np.mean([rec.pushes for rec in passes])),
             "reached": float(np.mean([rec.reached for rec in passes])),
+            "tipped": float(np.mean([rec.tipped for rec in passes])),
             "run_time_s": float(np.mean([rec.duration_s for rec in passes])),
             "min_dist_m": float(np.mean([_min_dist(rec) for rec in passes])),
             "push_force_n": force_stats([rec.force for rec in passes]),
@@ -205,7 +206,8 @@ def push_section(participants: int, seed: int, backend: Backend, log=print) -> d
         v = out[source]
         log(
             f"push {source:4s}: learned distance error {v['min_dist_error_m']:.3f} m, "
-            f"{v['pushes_per_run']:.2f} pushes/run, reached {100 * v['reached']:.0f} %, hand force "
+            f"{v['pushes_per_run']:.2f} pushes/run, reached {100 * v['reached']:.0f} %, tipped "
+            f"{100 * v['tipped']:.0f} %, hand force "
             f"p95 {v['push_force_n']['p95']:.1f} N, k {v['theta_mean'][-1]:.2f}  "
             f"({v['wall_s']:.0f} s)"
         )
