@@ -578,8 +578,37 @@ def stage_push(args: argparse.Namespace, log: Progress) -> StageResult:
             basis,
         ),
     ]
+    p95 = twin["push_force_n"]["p95"]
+    out.findings.append(
+        Finding(
+            "push.hand_force_p95_le_50_n",
+            "the simulated people's hands on the shell, p95 over the samples in contact",
+            "no contact" if p95 is None else f"{p95:.1f} N",
+            "pushes of 0-50 N (Sec. 3.5.1)",
+            f"<= {social_navigation.THESIS_PUSH_MAX_N:.0f} N",
+            p95 is not None and p95 <= social_navigation.THESIS_PUSH_MAX_N,
+            basis,
+            p95,
+        )
+    )
+    k = twin["k_mean"]
+    out.findings.append(
+        Finding(
+            "push.k_negative_within_2x",
+            "learned path-deviation weight k after cycle 2, mean over the participants",
+            f"{k:.2f}",
+            f"{social_navigation.REAL_K:.2f} (real study, passing_2)",
+            "< 0, within 2x, distance target met",
+            social_navigation.k_matches_real(k, err),
+            basis + "; the full run misses it too (k about 0: README, issue 17)",
+            k,
+        )
+    )
     learned = twin["paths"]["learned"]["min_dist_m"]["mean"]
-    out.rows = [("learned paths' min distance, m", num(learned), "0.74 +- 0.10 (real demos)")]
+    out.rows = [
+        ("learned paths' min distance, m", num(learned), "0.74 +- 0.10 (real demos)"),
+        ("passes in which the robot tipped over", f"{100 * twin['tipped']:.0f} %", "-"),
+    ]
     out.files = sorted(_results(args).glob("social_navigation_twin*.png"))
     out.files += sorted(_results(args).glob("social_navigation_push*.rrd"))
     return out

@@ -31,6 +31,7 @@ from canny_twin.data import passing_demos as pdm
 from canny_twin.learners import grid_mdp
 from canny_twin.learners import maxent_irl as mi
 from canny_twin.provenance import REPO, provenance
+from canny_twin.scenes.force_stick import MAX_PUSH_FORCE
 
 #: Published figures (../shared/data/passing-demos/README.md, thesis Sec. 5.5.3 and Fig. 5.11).
 PUBLISHED = {
@@ -255,6 +256,17 @@ def _print_real(section: dict) -> None:
 
 # --- twin: simulated participants, interaction cycles (Sec. 5.5.3-5.5.4) ------------------------
 TWIN_TARGET_MIN_DIST_ERROR_M = 0.1  # m, learned mean minimum passing distance error
+#: The real study's path-deviation weight k: the published result on passing_2 (Sec. 5.5.4).
+REAL_K = mi.PUBLISHED_PASSING_2[3]
+#: The thesis' pushes lie between 0 and about 50 N (Sec. 3.5.1); the simulated hands' p95 target.
+THESIS_PUSH_MAX_N = MAX_PUSH_FORCE
+
+
+def k_matches_real(k: float, min_dist_error_m: float) -> bool:
+    """Whether a twin study's k is the real study's finding: negative, within a factor of 2 of
+    :data:`REAL_K`, and learned from runs whose passing distance meets its target (a k from
+    runs that miss it is not a finding; pure)."""
+    return REAL_K * 2 <= k <= REAL_K / 2 and min_dist_error_m <= TWIN_TARGET_MIN_DIST_ERROR_M
 
 
 def twin_participant(job: tuple) -> object:
@@ -348,6 +360,21 @@ def _twin_path_props(results: list, lay) -> dict[str, list[pdm.PathProperties]]:
     return props
 
 
+def force_stats(forces: list[np.ndarray]) -> dict:
+    """p50, p95 and max of the hands' planar force magnitude over the samples in contact
+    (|F| > 0.5 N, the scene's contact test), N (pure)."""
+    f = np.concatenate([np.linalg.norm(np.reshape(x, (-1, 2)), axis=1) for x in forces])
+    f = f[f > 0.5]
+    if f.size == 0:
+        return {"p50": None, "p95": None, "max": None, "samples": 0}
+    return {
+        "p50": float(np.percentile(f, 50)),
+        "p95": float(np.percentile(f, 95)),
+        "max": float(f.max()),
+        "samples": int(f.size),
+    }
+
+
 def _twin_section(results: list, props: dict, combined, combined_s: float, t0: float) -> dict:
     """The twin section of the results: errors, pushes, path summaries, IRL and participants."""
     errors = [r.learned_min_dist - r.participant.preferred_distance_m for r in results]
@@ -364,6 +391,11 @@ def _twin_section(results: list, props: dict, combined, combined_s: float, t0: f
             np.mean([r.participant.preferred_distance_m for r in results])
         ),
         "pushes": {"cycle1": float(np.mean(pushes1)), "cycle2": float(np.mean(pushes2))},
+        # the people's hands on the shell (thesis Sec. 3.5.1: pushes of 0-50 N), both cycles
+        "push_force_n": force_stats([rec.force for r in results for rec in r.cycle1 + r.cycle2]),
+        "tipped": float(np.mean([rec.tipped for r in results for rec in r.cycle1 + r.cycle2])),
+        # the path-deviation weight k after cycle 2, mean over the participants (real: -0.87)
+        "k_mean": float(np.mean([r.theta2[-1] for r in results])),
         "reached": {
             "cycle1": float(np.mean([rec.reached for r in results for rec in r.cycle1])),
             "cycle2": float(np.mean([rec.reached for r in results for rec in r.cycle2])),

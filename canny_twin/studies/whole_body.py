@@ -42,15 +42,13 @@ from canny_twin.atomic import write_json
 from canny_twin.backends import Backend, run_shards
 from canny_twin.cli_args import add_backend_arguments, backend_from_args
 from canny_twin.provenance import REPO, provenance
-from canny_twin.studies.social_navigation import TWIN_TARGET_MIN_DIST_ERROR_M
+from canny_twin.studies.social_navigation import THESIS_PUSH_MAX_N, force_stats, k_matches_real
 
 RESULTS = REPO / "results"
 SECTIONS = ("false_alarms", "table4_1", "push")
 MOTIONS = ("forward", "turning", "spinning", "braking")  # the issue's four
 PERCEPTIONS = {"raw": None, "filtered": "tdnn"}  # CollisionConfig.perception per name
 FORCE_SOURCES = ("ft", "tdnn")  # push following: the study's F/T path, the TDNN
-THESIS_PUSH_MAX_N = 50.0  # Sec. 3.5.1: pushes between 0 and about 50 N
-REAL_K = -0.87  # the real study's path-deviation weight k (Sec. 5.5.4)
 
 FULL = {"episodes": 24, "seconds": 10.0, "examples": 40_000, "epochs": 5, "participants": 13}
 QUICK = {"episodes": 6, "seconds": 5.0, "examples": 6_000, "epochs": 2, "participants": 3}
@@ -161,21 +159,6 @@ def table4_1_section(
 # --- push following -------------------------------------------------------------------------------
 
 
-def force_stats(forces: list[np.ndarray]) -> dict:
-    """p50, p95 and max of the hands' planar force magnitude over the samples in contact
-    (|F| > 0.5 N, the scene's contact test), N (pure)."""
-    f = np.concatenate([np.linalg.norm(np.reshape(x, (-1, 2)), axis=1) for x in forces])
-    f = f[f > 0.5]
-    if f.size == 0:
-        return {"p50": None, "p95": None, "max": None, "samples": 0}
-    return {
-        "p50": float(np.percentile(f, 50)),
-        "p95": float(np.percentile(f, 95)),
-        "max": float(f.max()),
-        "samples": int(f.size),
-    }
-
-
 def push_section(participants: int, seed: int, backend: Backend, log=print) -> dict:
     """The chapter 5 twin study per force source, the same participants and seeds."""
     from canny_twin.scenes import people as people_model
@@ -251,11 +234,8 @@ def targets(res: dict) -> dict[str, bool]:
         for source in FORCE_SOURCES:
             p95 = push[source]["push_force_n"]["p95"]
             met[f"push_force_p95_le_50.{source}"] = p95 is not None and p95 <= THESIS_PUSH_MAX_N
-            # a k learned from runs that miss chapter 5's passing distance is not a finding
             k, error = push[source]["theta_mean"][-1], push[source]["min_dist_error_m"]
-            met[f"k_negative_within_2x.{source}"] = (
-                REAL_K * 2 <= k <= REAL_K / 2 and error <= TWIN_TARGET_MIN_DIST_ERROR_M
-            )
+            met[f"k_negative_within_2x.{source}"] = k_matches_real(k, error)
     return met
 
 
