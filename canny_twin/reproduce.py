@@ -541,6 +541,7 @@ def stage_irl_real(args: argparse.Namespace, log: Progress) -> StageResult:
 def stage_push(args: argparse.Namespace, log: Progress) -> StageResult:
     """Chapter 5 in the twin: simulated participants push, IRL learns their preference."""
     from canny_twin.backends import Backend
+    from canny_twin.data.shipped import ShippedModelError
     from canny_twin.replay.push import write_push_replay
     from canny_twin.studies import social_navigation
 
@@ -609,6 +610,17 @@ def stage_push(args: argparse.Namespace, log: Progress) -> StageResult:
         ("learned paths' min distance, m", num(learned), "0.74 +- 0.10 (real demos)"),
         ("passes in which the robot tipped over", f"{100 * twin['tipped']:.0f} %", "-"),
     ]
+    try:
+        ppo = social_navigation.evaluate_shipped_ppo()
+        log(f"push: shipped PPO baseline on {ppo['episodes']} fresh episodes: {ppo}")
+        out.rows.append((
+            f"shipped PPO baseline on CannyPush-v0, {ppo['episodes']} fresh episodes: "
+            "success / pushes / min distance",
+            f"{100 * ppo['success']:.0f} % / {ppo['pushes']:.1f} / {ppo['min_dist_m']:.2f} m",
+            "beyond the thesis",
+        ))  # fmt: skip
+    except ShippedModelError as err:
+        out.rows.append(("shipped PPO baseline on CannyPush-v0", f"not evaluated: {err}", "-"))
     out.files = sorted(_results(args).glob("social_navigation_twin*.png"))
     out.files += sorted(_results(args).glob("social_navigation_push*.rrd"))
     return out

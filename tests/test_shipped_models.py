@@ -58,6 +58,15 @@ def test_every_shipped_model_loads(name):
         from canny_twin.learners.contact_types import load_checkpoint
 
         assert sum(p.numel() for p in load_checkpoint(path).parameters()) > 0
+    elif kind == "push_ppo":
+        import gymnasium as gym
+
+        import canny_twin  # noqa: F401  (registers the ids)
+        from canny_twin.learners.push_policy import load_policy
+
+        env = gym.make("CannyPush-v0", participant=0)
+        obs, _ = env.reset(seed=0)
+        assert env.action_space.contains(load_policy(path).act(obs))
     elif kind == "collision_fcn":
         from canny_twin.learners.collision_fcn import load_checkpoint
 

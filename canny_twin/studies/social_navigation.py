@@ -554,8 +554,34 @@ def _push_metrics(env, policy, *, episodes: int, seed: int) -> dict:
     }
 
 
-def run_ppo(*, data: Path | None, quick: bool, seed: int, out: Path) -> dict:
-    """PPO after a fixed budget on CannyPush-v0 versus following the IRL policy's path."""
+PPO_MODEL = "push_ppo"  # the shipped PPO baseline (models/push_ppo.pt)
+PPO_SHIP_COMMAND = "python benchmarks/social_navigation.py --sections ppo --ship"
+PPO_EVAL_SEED = 5000  # the main job's fresh episodes of the shipped policy (training: 0, 1000)
+
+
+def evaluate_shipped_ppo(episodes: int = 3, seed: int = PPO_EVAL_SEED) -> dict:
+    """The shipped PPO baseline (checksum verified, weights only) on fresh CannyPush-v0
+    episodes: min. distance, pushes, success, return (:func:`_push_metrics`)."""
+    import gymnasium as gym
+
+    from canny_twin.data import shipped
+    from canny_twin.envs import EnvRegistration, register_envs
+    from canny_twin.learners.push_policy import load_policy
+
+    policy = load_policy(shipped.verified_file(PPO_MODEL))
+    register_envs([EnvRegistration("CannyPush-v0", "canny_twin.envs.push:CannyPushEnv",
+                                   max_episode_steps=2000)])  # fmt: skip
+    env = gym.make("CannyPush-v0", participant=0)
+    try:
+        return _push_metrics(env, lambda o, e: policy.act(o), episodes=episodes, seed=seed)
+    finally:
+        env.close()
+
+
+def run_ppo(*, data: Path | None, quick: bool, seed: int, out: Path, ship: bool = False) -> dict:
+    """PPO after a fixed budget on CannyPush-v0 versus following the IRL policy's path;
+    ``ship``: publish the trained policy as ``models/push_ppo.pt`` with its manifest (a full
+    run only: a quick budget's policy is not the baseline)."""
     import gymnasium as gym
     import torch
     from stable_baselines3 import PPO
@@ -624,7 +650,31 @@ def run_ppo(*, data: Path | None, quick: bool, seed: int, out: Path) -> dict:
     print("\n== PPO vs IRL policy on CannyPush-v0 ==")
     for key in ("min_dist_m", "pushes", "success", "return"):
         print(f"{key:<12} ppo {ppo[key]:>8.3f}   irl_policy {irl[key]:>8.3f}")
+    if ship:
+        section["shipped"] = str(_ship_ppo(model, train_env, section, seed=seed))
     return section
+
+
+def _ship_ppo(model, train_env, section: dict, *, seed: int) -> Path:
+    """Publish the trained PPO policy (weights-only checkpoint, :mod:`learners.push_policy`)."""
+    import tempfile
+
+    from canny_twin.data import shipped
+    from canny_twin.learners.push_policy import save_policy
+
+    with tempfile.TemporaryDirectory() as tmp:
+        src = save_policy(model, train_env, Path(tmp) / f"{PPO_MODEL}.pt")
+        manifest = shipped.publish(
+            PPO_MODEL, src, kind="push_ppo",
+            description="PPO baseline of CannyPush-v0 (SB3 MlpPolicy behind VecNormalize), "
+            f"participant {section['participant']}, {section['budget_steps']} steps",
+            command=PPO_SHIP_COMMAND,
+            data={"env": "CannyPush-v0", "participant": section["participant"], "seed": seed,
+                  "budget_steps": section["budget_steps"]},
+            figures={k: section["ppo"][k] for k in ("min_dist_m", "pushes", "success", "return")},
+        )  # fmt: skip
+    print(f"shipped the PPO policy: {manifest}")
+    return manifest
 
 
 #: Benchmark sections in run order; each returns the JSON object stored under its name.
@@ -645,8 +695,12 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> int:
     parser.add_argument("--out", type=Path, default=REPO / "results", help="output folder")
     parser.add_argument("--seed", type=int, default=0, help="seed of the path sampling")
     parser.add_argument("--sections", nargs="+", choices=list(SECTIONS), default=list(SECTIONS))
+    ship_help = f"with the ppo section: publish the policy as models/{PPO_MODEL}.pt"
+    parser.add_argument("--ship", action="store_true", help=ship_help)
     add_backend_arguments(parser)  # the twin study's participants are its shards
     args = parser.parse_args(argv)
+    if args.ship and (args.quick or "ppo" not in args.sections):
+        parser.error("--ship publishes the full ppo section's policy: drop --quick, keep ppo")
     backend = backend_from_args(parser, args)
 
     args.out.mkdir(parents=True, exist_ok=True)
@@ -670,6 +724,8 @@ def main(argv: list[str] | None = None, *, write_replay=None) -> int:
         payload["meta"]["sections_kept_from_earlier_runs"] = sorted(kept)
     for name in args.sections:
         extra = {"write_replay": write_replay, "backend": backend} if name == "twin" else {}
+        if name == "ppo":
+            extra = {"ship": args.ship}
         payload[name] = SECTIONS[name](
             data=args.data, quick=args.quick, seed=args.seed, out=args.out, **extra
         )
