@@ -25,9 +25,9 @@ import torch
 from torch import nn
 
 from canny_twin.checks import check_loss, require_int, require_real
-from canny_twin.data.contact_types import CHANNELS, CLASSES, PRE, WINDOW
 from canny_twin.learners.checkpoints import load_weights
 from canny_twin.learners.seeding import seed_everything
+from canny_twin.robot.contact_events import CHANNELS, CLASSES, PRE, WINDOW
 
 CHECKPOINT_FORMAT = "canny_twin.contact_types/1"
 _C = {name: i for i, name in enumerate(CHANNELS)}
@@ -248,3 +248,26 @@ def load_checkpoint(path: str | Path) -> ContactTypeNet:
     except (KeyError, TypeError, RuntimeError, ValueError) as err:
         raise ValueError(f"corrupt contact-type checkpoint {path}: {err}") from err
     return model.eval()
+
+
+def export_runtime(model: ContactTypeNet, path: str | Path) -> Path:
+    """The network as :class:`canny_twin.robot.contact_events.ContactTypeRuntime`'s ``.npz``
+    (float arrays and a format string: no pickles), for the environments' streaming
+    classification without torch."""
+    from canny_twin.robot.contact_events import RUNTIME_FORMAT
+
+    sd = {k: v.detach().cpu().numpy() for k, v in model.state_dict().items()}
+    arrays = {
+        "mean": sd["mean"].ravel(),
+        "std": sd["std"].ravel(),
+        "w1": sd["conv.0.weight"],
+        "b1": sd["conv.0.bias"],
+        "w2": sd["conv.2.weight"],
+        "b2": sd["conv.2.bias"],
+        "w_out": sd["out.weight"],
+        "b_out": sd["out.bias"],
+    }
+    path = Path(path)
+    with open(path, "wb") as fh:  # a file object: np.savez would append ".npz" to a name
+        np.savez(fh, format=np.array(RUNTIME_FORMAT), **arrays)
+    return path

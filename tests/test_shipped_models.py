@@ -58,6 +58,17 @@ def test_every_shipped_model_loads(name):
         from canny_twin.learners.contact_types import load_checkpoint
 
         assert sum(p.numel() for p in load_checkpoint(path).parameters()) > 0
+    elif kind == "contact_types_runtime":
+        from canny_twin.learners.contact_types import load_checkpoint
+        from canny_twin.robot.contact_events import ContactTypeRuntime
+
+        runtime = ContactTypeRuntime.load(path)
+        source = shipped.manifest(name)["data"]
+        assert source["sha256"] == shipped.manifest(source["model"])["sha256"], (
+            "the runtime was exported from another checkpoint than the shipped one"
+        )
+        sd = load_checkpoint(shipped.verified_file(source["model"])).state_dict()
+        np.testing.assert_allclose(runtime.arrays()["w1"], sd["conv.0.weight"].numpy())
     elif kind == "push_ppo":
         import gymnasium as gym
 

@@ -62,36 +62,31 @@ from canny_twin.atomic import atomic_path, folder_lock, write_json
 from canny_twin.backends import Backend, run_shards
 from canny_twin.provenance import sha256, versions
 from canny_twin.robot import constants as C
-from canny_twin.robot.geometry import impact_points_hexagon
+from canny_twin.robot.contact_events import (  # noqa: F401  (the dataset's names, re-exported)
+    CHANNELS,
+    CLASSES,
+    ONSET_FORCE,
+    PRE,
+    RAW_ONSET,
+    REFRACTORY,
+    WINDOW,
+    channels,
+    onsets,
+)
 from canny_twin.robot.perception import ContactPerception
 from canny_twin.scenes.force_stick import PressConfig
 from canny_twin.scenes.rooms import split_seeds
 
 FORMAT = "canny_twin.contact_types/1"
 GENERATOR = 1  # version of the episodes and event rules: a file of another is regenerated
-CLASSES = ("nothing", "collision", "push", "lean")
 KINDS = ("collision", "push", "lean", "nothing")  # episode kinds (a push episode also has
 # "nothing" events: its teleoperation between presses)
 #: What touches the robot in an episode of each kind (a "nothing" drive in a room that runs into
 #: the furniture has collided).
 CONTACT_OF = {"collision": "collision", "nothing": "collision", "push": "push", "lean": "lean"}
-WINDOW = 50  # 1 s at 50 Hz
-PRE = 10  # samples before the onset
-ONSET_FORCE = 5.0  # N on the TDNN's estimate: the thesis' impact-point threshold (Sec. 3.5.3)
-RAW_ONSET = 50.0  # N on the raw reading: chapter 4's collision threshold
 LABEL_TOLERANCE = 0.2  # s: a ground-truth contact this close to the onset is the event's cause
-REFRACTORY = 0.5  # s both perceptions stay quiet (and no contact) before the next event
-CHANNELS = (
-    *(f"est_{c}" for c in ("fx", "fy", "fz", "tx", "ty", "tz")),
-    "p_push",
-    *(f"raw_{c}" for c in ("fx", "fy", "fz", "tx", "ty", "tz")),
-    *(f"imu_{c}" for c in ("ax", "ay", "az", "gx", "gy", "gz")),
-    *(f"twist_{c}" for c in ("vx", "vy", "wz")),
-    "impact_x",
-    "impact_y",
-    "impact_z",
-    "impact_valid",
-)
+# CLASSES, CHANNELS, WINDOW, PRE, ONSET_FORCE, RAW_ONSET, REFRACTORY, channels and onsets: the
+# robot layer's (canny_twin.robot.contact_events), which an environment detects events with
 
 LEAN = PressConfig(
     idle_s=(1.0, 2.0),
@@ -140,29 +135,6 @@ class ContactTypesConfig:
 # --- events (pure) ------------------------------------------------------------------------------
 
 
-def onsets(
-    est: np.ndarray, raw: np.ndarray, contact: np.ndarray, dt: float = 1.0 / C.CONTROL_HZ
-) -> list[int]:
-    """Sample indices where an event starts: the TDNN's |F| above ONSET_FORCE or the raw |F|
-    above RAW_ONSET, once everything (both perceptions and the ground-truth contact) has been
-    quiet for REFRACTORY since the previous event."""
-    active = (np.linalg.norm(est[:, :3], axis=1) > ONSET_FORCE) | (
-        np.linalg.norm(raw[:, :3], axis=1) > RAW_ONSET
-    )
-    busy = active | np.asarray(contact, bool)
-    quiet = round(REFRACTORY / dt)
-    out, last_busy, armed = [], -(10**9), True
-    for k in range(len(active)):
-        if not armed and k - last_busy > quiet:
-            armed = True
-        if armed and active[k]:
-            out.append(k)
-            armed = False
-        if busy[k]:
-            last_busy = k
-    return out
-
-
 def event_label(onset: int, contact: np.ndarray, kind: str, dt: float = 1.0 / C.CONTROL_HZ) -> int:
     """Index into CLASSES: the type of the episode's contacts (:data:`CONTACT_OF`) if the ground
     truth touches within LABEL_TOLERANCE of ``onset``, else ``nothing``."""
@@ -176,14 +148,6 @@ def window(log: np.ndarray, onset: int) -> np.ndarray:
     rows repeated where the window runs past it."""
     idx = np.clip(np.arange(onset - PRE, onset - PRE + WINDOW), 0, len(log) - 1)
     return log[idx]
-
-
-def channels(est, p, raw, imu, twist) -> np.ndarray:
-    """The (N, len(CHANNELS)) log of one episode from its per-sample arrays."""
-    est = np.asarray(est, float)
-    points, valid = impact_points_hexagon(est[:, :3], est[:, 3:])
-    points = np.where(valid[:, None], points, 0.0)
-    return np.column_stack([est, p, raw, imu, twist, points, valid.astype(float)])
 
 
 # --- episodes -------------------------------------------------------------------------------

@@ -184,6 +184,37 @@ def ship(res: dict) -> Path:
     )
 
 
+RUNTIME = "contact_type_runtime"
+"""Name of the network's numpy runtime in ``models/`` (robot.contact_events)."""
+RUNTIME_COMMAND = "python benchmarks/contact_types.py --export-runtime"
+
+
+def ship_runtime() -> Path:
+    """Publish the shipped network's numpy runtime (``contact_type_runtime.npz``), derived from
+    the verified checkpoint: its manifest names that file's checksum and carries the training
+    run's provenance and figures."""
+    import tempfile
+
+    from canny_twin.data import shipped
+
+    source = shipped.manifest(SHIPPED)
+    net = ct.load_checkpoint(shipped.verified_file(SHIPPED))
+    trained_with = {k: source[k] for k in ("commit", "versions", "cpu") if k in source}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = ct.export_runtime(net, Path(tmp) / f"{RUNTIME}.npz")
+        return shipped.publish(
+            RUNTIME,
+            path,
+            kind="contact_types_runtime",
+            description=f"numpy runtime of {SHIPPED} (no torch): the environments' streaming "
+            "contact-type classification (canny_twin.robot.contact_events)",
+            command=f"{RUNTIME_COMMAND} (after: {source['command']})",
+            data={"model": SHIPPED, "sha256": source["sha256"], "trained_on": source["data"]},
+            figures=source.get("figures", {}),
+            trained_with=trained_with,
+        )
+
+
 def evaluate_shipped(episodes_per_kind: int = 3, *, backend=None, log=print) -> dict:
     """The shipped network on freshly generated test events: the first ``episodes_per_kind``
     test episodes of each kind of the full run (its seeds, rooms and presses; collision and
@@ -225,8 +256,13 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument(
         "--ship", action="store_true", help=f"publish the network to models/{SHIPPED}.pt"
     )
+    runtime_help = f"only derive models/{RUNTIME}.npz from the shipped network"
+    parser.add_argument("--export-runtime", action="store_true", help=runtime_help)
     add_backend_arguments(parser)
     args = parser.parse_args(argv)
+    if args.export_runtime:
+        print(f"shipped {ship_runtime()}")
+        return {}
     episodes = args.episodes or (QUICK_EPISODES if args.quick else FULL_EPISODES)
     if episodes < 2 or args.seed < 0:
         parser.error("--episodes >= 2, --seed >= 0")
@@ -237,4 +273,5 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"wrote {args.out} ({res['wall_s']:.0f} s)")
     if args.ship:
         print(f"shipped {ship(res)}")
+        print(f"shipped {ship_runtime()}")
     return res
