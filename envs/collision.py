@@ -9,6 +9,7 @@ from gymnasium import spaces
 
 from canny_twin.checks import require_real
 from canny_twin.envs.base import CannyEnv
+from canny_twin.envs.reaction import ContactReaction
 from canny_twin.robot import constants as C
 from canny_twin.robot.perception import DEFAULT_ESTIMATOR, ContactPerception
 from canny_twin.robot.sensors import (
@@ -60,7 +61,18 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
     estimator's probability of a push, ``perceived_impact_point`` (3,) where the estimate's line
     of action enters the shell, world frame, and ``perceived_impact_valid`` whether it has one
     (not below 5 N, nor for a line that misses the side and top: the point is zeros then),
-    ``tipped``.
+    ``tipped``. With ``reaction=True`` also ``reaction_mode`` (drive, comply, yield, stopped),
+    ``contact_type`` the class of the event classified at this step ("" if none) and
+    ``collision_mark`` (3,) the world impact point of the last classified collision (zeros if
+    none or without a point).
+
+    ## Reaction policy
+    ``reaction=True`` puts :class:`~canny_twin.envs.reaction.ContactReaction` between the action
+    and the robot: compliance (v = k F) from an event's onset until the shipped contact-type
+    network has classified its window (0.8 s later), then a collision stops the robot, marks the
+    map and ends the episode, a push is yielded to while it lasts, a lean or nothing hands the
+    robot back to the action. The threshold no longer ends the episode. It needs the TDNN
+    perception (the classifier was trained on its estimate).
 
     ## Arguments
     ``room``: a :class:`~canny_twin.scenes.rooms.Room` or a room seed (int); ``force_threshold``
@@ -88,8 +100,18 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         noise: SensorNoise | None = None,
         camera_name: str | None = "overhead",
         perception: str | ExternalForceEstimator = DEFAULT_ESTIMATOR,
+        reaction: bool = False,
         **kwargs: Any,
     ) -> None:
+        if not isinstance(reaction, bool):
+            raise TypeError(f"CannyCollisionEnv: reaction must be True or False, got {reaction!r}")
+        if reaction and perception != "tdnn":
+            raise ValueError(
+                "CannyCollisionEnv: reaction=True needs perception='tdnn' (the contact-type "
+                f"network was trained on the TDNN's estimate), got {perception!r}"
+            )
+        self.reaction = ContactReaction() if reaction else None
+        self._event = None  # the event the reaction classified at the last step
         self.room = generate_room(room) if isinstance(room, (int, np.integer)) else room
         if not isinstance(self.room, Room):
             raise ValueError(f"room must be a Room or a room seed, got {room!r}")
@@ -125,12 +147,23 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         pose = sample_free_poses(self._free, self._grid, 1, self.np_random)[0]
         self.twin.reset(pose=tuple(float(v) for v in pose))
         self.perception.reset()
+        self._event = None
+        if self.reaction is not None:
+            self.reaction.reset()
         self._sense()
         return self._get_obs()
 
     def _actuate(self, command: np.ndarray) -> None:
+        if self.reaction is not None:
+            command = self.reaction.command(command, yaw=float(self.twin.base_pose()[2]))
         self.twin.step(command)
         self._sense()
+        if self.reaction is not None:
+            origin, rotation = self.twin.sensor_frame()
+            twist = self.twin.base_twist()
+            self._event = self.reaction.observe(
+                self._percept, self._reading, twist, rotation, origin
+            )
 
     def _sense(self) -> None:
         """The step's F/T, IMU and laser readings (their noise draws here), and the force the
@@ -174,6 +207,8 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         return True, origin + rotation @ point
 
     def _terminated(self) -> bool:
+        if self.reaction is not None:
+            return self.reaction.stopped
         return self._perceived()
 
     def _get_info(self) -> dict[str, Any]:
@@ -188,6 +223,15 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
             "p_push": self._percept.p_push,
             "perceived_impact_point": perceived_point,
             "perceived_impact_valid": has_impact,
+            **(self._reaction_info() if self.reaction is not None else {}),
+        }
+
+    def _reaction_info(self) -> dict[str, Any]:
+        marks = [m for m in self.reaction.marks if np.isfinite(m).all()]
+        return {
+            "reaction_mode": self.reaction.mode,
+            "contact_type": self._event.kind if self._event is not None else "",
+            "collision_mark": marks[-1].copy() if marks else np.zeros(3),
         }
 
     def _get_reset_info(self) -> dict[str, Any]:

@@ -118,6 +118,8 @@ class EventDetector:
         self._last_busy = -(10**9)
         self._armed = True
         self._last: np.ndarray | None = None
+        self.onset: int | None = None
+        """The step of an event that started at the last :meth:`update`, else None."""
 
     def update(self, row: np.ndarray) -> list[tuple[int, np.ndarray]]:
         row = np.asarray(row, dtype=np.float64)
@@ -130,9 +132,11 @@ class EventDetector:
         hot = bool(active(row[:6], row[7:13])[0])
         if not self._armed and k - self._last_busy > self._quiet:
             self._armed = True
+        self.onset = None
         if self._armed and hot:
             self._open.append((k, list(self._history)))
             self._armed = False
+            self.onset = k
         if hot:
             self._last_busy = k
         for _, rows in self._open:

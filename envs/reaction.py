@@ -1,0 +1,126 @@
+"""The reaction policy the thesis sketches for whole-body contact (Ch. 6; issue 17 item 2):
+yield to a push, stop and mark the map at a collision, ignore a lean.
+
+:class:`ContactReaction` sits between an environment's action and the robot. Every control step
+it takes the robot's perception (the TDNN's wrench and p(push), the raw reading, the IMU and the
+measured twist), feeds :class:`~canny_twin.robot.contact_events.EventDetector`, and decides the
+twist the robot gets:
+
+* no event: the agent's action;
+* from an event's onset until its window is complete (0.8 s, :data:`~canny_twin.robot.
+  contact_events.WINDOW` - :data:`~canny_twin.robot.contact_events.PRE` samples): compliance,
+  v = k F on the perceived planar force (Eq. 5.7's k, ``scenes.navigation.FORCE_GAIN``), the
+  agent's action suspended. Compliance is safe for every class before it is known: a collision's
+  force points away from the obstacle, a push's along the push;
+* then, by the class the shipped network (:class:`~canny_twin.robot.contact_events.
+  ContactTypeRuntime`) gives the window: ``collision``: stop, and the event's perceived impact
+  point (world frame) is marked (:attr:`ContactReaction.marks`), the environment ends the episode
+  as chapter 4's robot stops at a collision; ``push``: keep yielding while the estimate stays
+  above the onset force; ``lean`` and ``nothing``: back to the agent's action.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from canny_twin.robot import constants as C
+from canny_twin.robot.contact_events import (
+    CLASSES,
+    ONSET_FORCE,
+    ContactTypeRuntime,
+    EventDetector,
+    channels,
+)
+from canny_twin.robot.kinematics import world_to_body
+from canny_twin.scenes.navigation import FORCE_GAIN
+
+SHIPPED_RUNTIME = "contact_type_runtime"
+MODES = ("drive", "comply", "yield", "stopped")
+
+
+@dataclass
+class ReactionEvent:
+    """One classified contact event."""
+
+    onset_step: int
+    kind: str  # one of CLASSES
+    impact_point: np.ndarray  # (3,) world, NaN where the estimate had none at the onset
+
+
+@dataclass
+class ContactReaction:
+    """See the module docstring. ``runtime``: the classifier (default: the shipped one,
+    checksum verified); ``gain``: k of v = k F, s/kg."""
+
+    runtime: ContactTypeRuntime | None = None
+    gain: float = FORCE_GAIN
+    events: list[ReactionEvent] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        if self.runtime is None:
+            from canny_twin.model_store import verified_file
+
+            self.runtime = ContactTypeRuntime.load(verified_file(SHIPPED_RUNTIME))
+        self._detector = EventDetector()
+        self.reset()
+
+    def reset(self) -> None:
+        self._detector.reset()
+        self.events = []
+        self.mode = "drive"
+        self._step = -1
+        self._force_world = np.zeros(2)
+        self._onset_points: dict[int, np.ndarray] = {}
+
+    @property
+    def marks(self) -> list[np.ndarray]:
+        """World impact points of the classified collisions (the map marks)."""
+        return [e.impact_point for e in self.events if e.kind == "collision"]
+
+    @property
+    def stopped(self) -> bool:
+        return self.mode == "stopped"
+
+    def command(self, action: np.ndarray, yaw: float) -> np.ndarray:
+        """The body twist the robot gets this step for the agent's ``action`` (vx, vy, w)."""
+        if self.mode == "drive":
+            return np.asarray(action, dtype=np.float64)
+        if self.mode == "stopped":
+            return np.zeros(3)
+        v = np.clip(self.gain * self._force_world, -C.TELEOP_MAX_LIN_VEL, C.TELEOP_MAX_LIN_VEL)
+        vx, vy = world_to_body(v, yaw)
+        return np.array([vx, vy, 0.0])
+
+    def observe(self, percept, reading, twist: np.ndarray, rotation: np.ndarray,
+                origin: np.ndarray) -> ReactionEvent | None:  # fmt: skip
+        """After the step: the perception of it; returns the event classified at this step."""
+        self._step += 1
+        self._force_world = (rotation @ np.asarray(percept.wrench[:3], float))[:2]
+        row = channels(percept.wrench, [percept.p_push], reading.ft,
+                       np.r_[reading.imu_acc, reading.imu_gyro], twist)[0]  # fmt: skip
+        done = self._detector.update(row)
+        if self._detector.onset is not None:  # an event starts: comply, keep where it pressed
+            point = percept.impact_point
+            self._onset_points[self._detector.onset] = (
+                origin + rotation @ point if np.isfinite(point).all() else np.full(3, np.nan)
+            )
+            if self.mode == "drive":
+                self.mode = "comply"
+        event = None
+        for onset, window in done:
+            kind = CLASSES[int(self.runtime.classify(window[None])[0])]
+            event = ReactionEvent(onset, kind, self._onset_points.pop(onset, np.full(3, np.nan)))
+            self.events.append(event)
+            if self.mode == "stopped":
+                continue
+            if kind == "collision":
+                self.mode = "stopped"
+            elif kind == "push":
+                self.mode = "yield"
+            else:
+                self.mode = "drive"
+        if self.mode == "yield" and np.linalg.norm(percept.wrench[:3]) <= ONSET_FORCE:
+            self.mode = "drive"  # the push is over
+        return event

@@ -1,0 +1,100 @@
+"""The reaction policy (issue 17 item 2): yield to a push, stop and mark at a collision, ignore a
+lean; in CannyCollision-v0 as ``reaction=True``."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import canny_twin  # noqa: F401  (registers the ids)
+from canny_twin.envs.drive_policies import make_policy
+from canny_twin.envs.reaction import ContactReaction
+from canny_twin.robot import contact_events as ce
+
+
+class _Always:
+    """A stand-in classifier that gives every window one class."""
+
+    def __init__(self, kind: str) -> None:
+        self.kind = kind
+
+    def classify(self, windows: np.ndarray) -> np.ndarray:
+        return np.full(len(windows), ce.CLASSES.index(self.kind))
+
+
+def _sample(force_x: float):
+    percept = SimpleNamespace(wrench=np.r_[force_x, 0.0, 0.0, 0.0, 0.0, 0.0], p_push=1.0,
+                              impact_point=np.array([0.24, 0.0, 0.5]))  # fmt: skip
+    reading = SimpleNamespace(ft=np.zeros(6), imu_acc=np.zeros(3), imu_gyro=np.zeros(3))
+    return percept, reading
+
+
+def _run(reaction: ContactReaction, forces) -> list[str]:
+    modes = []
+    for f in forces:
+        percept, reading = _sample(f)
+        reaction.observe(percept, reading, np.zeros(3), np.eye(3), np.zeros(3))
+        modes.append(reaction.mode)
+    return modes
+
+
+def test_a_push_is_complied_with_then_yielded_to_until_it_ends() -> None:
+    reaction = ContactReaction(runtime=_Always("push"))
+    after = ce.WINDOW - ce.PRE
+    modes = _run(reaction, [0.0] * 5 + [20.0] * (after + 10) + [0.0] * 5)
+    assert modes[4] == "drive" and modes[5] == "comply"  # the onset: compliant at once
+    assert modes[5 + after - 1] == "yield"  # classified a push when its window was full
+    assert modes[-1] == "drive"  # the push is over
+    reaction.mode = "yield"
+    reaction._force_world = np.array([20.0, 0.0])
+    # v = k F in the body frame: a robot facing +y is pushed to its right (-y body)
+    np.testing.assert_allclose(reaction.command(np.ones(3), yaw=np.pi / 2), [0.0, -0.6, 0.0],
+                               atol=1e-12)  # fmt: skip
+
+
+def test_a_collision_stops_and_marks_a_lean_hands_back() -> None:
+    stop = ContactReaction(runtime=_Always("collision"))
+    _run(stop, [0.0] * 3 + [60.0] * 50)
+    assert stop.stopped and np.allclose(stop.marks[0], [0.24, 0.0, 0.5])
+    assert np.all(stop.command(np.ones(3), yaw=0.0) == 0.0)
+    lean = ContactReaction(runtime=_Always("lean"))
+    modes = _run(lean, [0.0] * 3 + [30.0] * 50)
+    assert modes[3] == "comply" and modes[-1] == "drive" and not lean.marks
+
+
+def test_driving_into_furniture_stops_at_a_classified_collision_marked_where_it_hit() -> None:
+    env = gym.make("CannyCollision-v0", room=1, reaction=True, max_episode_steps=600)
+    env.reset(seed=1)
+    policy = make_policy("forward", env.action_space.high, np.random.default_rng(1))
+    first_touch = None
+    for k in range(600):
+        _, _, terminated, truncated, info = env.step(policy(k))
+        if info["contact"] and first_touch is None:
+            first_touch = info["impact_point"].copy()
+        if terminated or truncated:
+            break
+    assert terminated and not info["tipped"] and info["contact_type"] == "collision"
+    assert info["reaction_mode"] == "stopped" and first_touch is not None
+    assert np.linalg.norm(info["collision_mark"][:2] - first_touch) < 0.15
+
+
+def test_spinning_in_place_is_not_stopped() -> None:
+    env = gym.make("CannyCollision-v0", room=1, reaction=True, max_episode_steps=400)
+    env.reset(seed=1)
+    policy = make_policy("spinning", env.action_space.high, np.random.default_rng(1))
+    kinds = []
+    for k in range(400):
+        _, _, terminated, truncated, info = env.step(policy(k))
+        kinds += [info["contact_type"]] if info["contact_type"] else []
+        assert not terminated
+    assert kinds and set(kinds) == {"nothing"}  # the raw reading's false alarms, classified
+
+
+def test_bad_reaction_arguments_are_refused() -> None:
+    with pytest.raises(TypeError, match="reaction must be True or False"):
+        gym.make("CannyCollision-v0", reaction="yes")
+    with pytest.raises(ValueError, match="needs perception='tdnn'"):
+        gym.make("CannyCollision-v0", reaction=True, perception="raw")
