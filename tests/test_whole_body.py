@@ -115,3 +115,19 @@ def test_targets_mark_what_the_sections_measured() -> None:
     assert "table4_1_filtered_ap_not_worse" not in met
     res["push"]["tdnn"]["min_dist_error_m"] = 0.3  # the same k from runs that miss 0.1 m
     assert not wb.targets(res)["k_negative_within_2x.tdnn"]
+
+
+def test_reaction_rates_count_stops_after_a_touch_and_false_stops_before_one() -> None:
+    p = np.array([1.0, 2.0, 0.5])
+
+    def ep(touch, stop, steps=500, mark=(1.1, 2.0, 0.5)):
+        return {"touch": touch, "touch_point": None if touch is None else p[:2], "stop": stop,
+                "mark": np.array(mark), "kinds": ["collision"] if stop else [], "tipped": False,
+                "steps": steps}  # fmt: skip
+
+    r = wb.reaction_rates([ep(100, 140), ep(200, None), ep(None, 50, steps=51), ep(None, None)])
+    assert r["touched"] == 2 and r["stopped_at_collision_pct"] == 50.0
+    assert r["false_stops"] == 1  # stopped with nothing touched
+    free_s = (100 + 200 + 51 + 500) * 0.02  # driving before any touch
+    assert r["false_stops_per_h"] == pytest.approx(3600.0 / free_s)
+    assert r["stop_delay_ms"] == pytest.approx(800.0) and r["mark_error_m"] == pytest.approx(0.1)

@@ -42,10 +42,11 @@ from canny_twin.atomic import write_json
 from canny_twin.backends import Backend, run_shards
 from canny_twin.cli_args import add_backend_arguments, backend_from_args
 from canny_twin.provenance import REPO, provenance
+from canny_twin.robot import constants as C
 from canny_twin.studies.social_navigation import THESIS_PUSH_MAX_N, force_stats, k_matches_real
 
 RESULTS = REPO / "results"
-SECTIONS = ("false_alarms", "table4_1", "push")
+SECTIONS = ("false_alarms", "table4_1", "push", "reaction")
 MOTIONS = ("forward", "turning", "spinning", "braking")  # the issue's four
 PERCEPTIONS = {"raw": None, "filtered": "tdnn"}  # CollisionConfig.perception per name
 FORCE_SOURCES = ("ft", "tdnn")  # push following: the study's F/T path, the TDNN
@@ -98,6 +99,92 @@ def false_alarm_section(episodes: int, seconds: float, seed: int, log=print) -> 
         out[f"missed_contacts_pct.{name}"] = p["missed_contacts_pct"]
         out[f"detection_delay_ms.{name}"] = p["detection_delay_ms"]
         out[f"contacts.{name}"] = p["contacts"]
+    return out
+
+
+# --- the reaction policy -------------------------------------------------------------------------
+
+
+def reaction_episode(env, motion: str, seed: int, steps: int) -> dict:
+    """One drive of ``motion`` in the (unwrapped) collision env with ``reaction=True``: the first
+    ground-truth contact (step and world point), the stop (step, mark), the classified events."""
+    from canny_twin.envs.drive_policies import make_policy
+
+    env.reset(seed=seed)
+    policy = make_policy(motion, env.action_space.high, np.random.default_rng(seed))
+    touch_step, touch_point, stop_step, mark, kinds, tipped = None, None, None, None, [], False
+    for k in range(steps):
+        _, _, terminated, _, info = env.step(policy(k))
+        if info["contact"] and touch_step is None:
+            touch_step, touch_point = k, np.asarray(info["impact_point"], float).copy()
+        if info["contact_type"]:
+            kinds.append(info["contact_type"])
+        if terminated:
+            tipped = bool(info["tipped"])
+            if info["reaction_mode"] == "stopped":
+                stop_step, mark = k, np.asarray(info["collision_mark"], float).copy()
+            break
+    return {"touch": touch_step, "touch_point": touch_point, "stop": stop_step, "mark": mark,
+            "kinds": kinds, "tipped": tipped, "steps": k + 1}  # fmt: skip
+
+
+def reaction_rates(episodes: list[dict], dt: float = 1.0 / C.CONTROL_HZ) -> dict:
+    """Per motion type (pure): how many drives touched the room and were stopped at a classified
+    collision after the touch, false stops (no touch before the stop) per hour of driving before
+    a touch, the delay from the first touch to the stop, the map mark's distance from the first
+    touch, and the tipped share."""
+    touched = [e for e in episodes if e["touch"] is not None]
+    stopped = [e for e in touched if e["stop"] is not None and e["stop"] >= e["touch"]]
+
+    def early(e: dict) -> bool:  # stopped before anything touched
+        return e["stop"] is not None and (e["touch"] is None or e["stop"] < e["touch"])
+
+    false = [e for e in episodes if early(e)]
+    free_s = sum((e["touch"] if e["touch"] is not None else e["steps"]) * dt for e in episodes)
+    marked = [float(np.linalg.norm(e["mark"][:2] - e["touch_point"][:2]))
+              for e in stopped if np.any(e["mark"] != 0.0)]  # fmt: skip
+    return {
+        "episodes": len(episodes),
+        "touched": len(touched),
+        "stopped_at_collision_pct": 100.0 * len(stopped) / len(touched) if touched else None,
+        "false_stops": len(false),
+        "false_stops_per_h": 3600.0 * len(false) / free_s if free_s > 0 else None,
+        "stop_delay_ms": float(np.mean([(e["stop"] - e["touch"]) * dt * 1e3 for e in stopped]))
+        if stopped
+        else None,
+        "mark_error_m": float(np.median(marked)) if marked else None,
+        "tipped_pct": 100.0 * float(np.mean([e["tipped"] for e in episodes])),
+        "events": {
+            k: sum(x == k for e in episodes for x in e["kinds"])
+            for k in ("nothing", "collision", "push", "lean")
+        },  # fmt: skip
+    }
+
+
+def reaction_section(episodes: int, seconds: float, seed: int, rooms: int = 3, log=print) -> dict:
+    """``CannyCollision-v0``'s reaction policy on the motion types of Sec. 4.4's driving in the
+    test rooms (the false-alarm study's rooms and seeds)."""
+    import gymnasium as gym
+
+    import canny_twin  # noqa: F401  (registers the ids)
+    from canny_twin.scenes.rooms import split_seeds
+
+    room_seeds = split_seeds("test")[:rooms]
+    envs = {r: gym.make("CannyCollision-v0", room=r, reaction=True).unwrapped for r in room_seeds}
+    steps = round(seconds * C.CONTROL_HZ)
+    out: dict = {"episodes": episodes, "seconds": seconds, "rooms": rooms, "motions": {}}
+    for m, motion in enumerate(MOTIONS):
+        t0 = time.perf_counter()
+        eps = [reaction_episode(envs[room_seeds[e % rooms]], motion,
+                                seed * 1_000_003 + m * 10_007 + e, steps)
+               for e in range(episodes)]  # fmt: skip
+        out["motions"][motion] = r = reaction_rates(eps)
+        log(f"reaction {motion:9s} touched {r['touched']}/{r['episodes']}, stopped at the "
+            f"collision {r['stopped_at_collision_pct']}, false stops {r['false_stops']} "
+            f"({r['false_stops_per_h']}/h), delay {r['stop_delay_ms']} ms, mark error "
+            f"{r['mark_error_m']} m ({time.perf_counter() - t0:.0f} s)")  # fmt: skip
+    for env in envs.values():
+        env.close()
     return out
 
 
@@ -272,6 +359,8 @@ def main(argv: list[str] | None = None) -> dict:
             res[section] = table4_1_section(
                 budgets["examples"], budgets["epochs"], args.seed, args.data, backend
             )
+        elif section == "reaction":
+            res[section] = reaction_section(budgets["episodes"], budgets["seconds"], args.seed)
         else:
             res[section] = push_section(budgets["participants"], args.seed, backend)
         res["stages"][section] = {"wall_s": time.perf_counter() - t0}
