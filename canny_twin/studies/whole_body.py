@@ -22,12 +22,17 @@ estimate by default (``raw``: the tared reading the thesis' chapter 4 thresholds
 * ``push``: the twin study of chapter 5 (cycles 1 and 2 with pushes, IRL) with v_c = k F on the
   TDNN's estimate (``force_source="tdnn"``) and on the F/T path the study uses (``"ft"``): the
   learned passing distance's error, pushes, goals reached, the people's hand forces (p50, p95,
-  max) and the learned (c, A, w, k).
+  max), how many passes tipped, and the learned (c, A, w, k);
+* ``reaction``: ``CannyCollision-v0``'s reaction policy (``reaction=True``) on the four motion
+  types in the test rooms: collisions stopped after a touch, false stops, delay, map marks;
+* ``tdnn_reading``: the TDNN's estimate of the simulated hands' presses against their true
+  force, while the robot drives and yields and on a standing robot.
 
 Writes ``results/whole_body.json`` with the keys of issue 17 (``false_alarms_per_h.<raw|
 filtered>.<motion>``, ``missed_contacts_pct.<raw|filtered>``, ``detection_delay_ms.<raw|
-filtered>``, ``table4_1.<raw|filtered>.ap``, ``push.<ft|tdnn>.*``) and what is marked met or
-missed. The contact-type classifier and the moving people of issue 17 are not part of it yet.
+filtered>``, ``table4_1.<raw|filtered>.ap``, ``push.<ft|tdnn>.*``, ``reaction.motions.*``,
+``tdnn_reading.*``) and what is marked met or missed. The moving people of issue 17 are not part
+of it yet.
 """
 
 from __future__ import annotations
@@ -46,7 +51,7 @@ from canny_twin.robot import constants as C
 from canny_twin.studies.social_navigation import THESIS_PUSH_MAX_N, force_stats, k_matches_real
 
 RESULTS = REPO / "results"
-SECTIONS = ("false_alarms", "table4_1", "push", "reaction")
+SECTIONS = ("false_alarms", "table4_1", "push", "reaction", "tdnn_reading")
 MOTIONS = ("forward", "turning", "spinning", "braking")  # the issue's four
 PERCEPTIONS = {"raw": None, "filtered": "tdnn"}  # CollisionConfig.perception per name
 FORCE_SOURCES = ("ft", "tdnn")  # push following: the study's F/T path, the TDNN
@@ -99,6 +104,61 @@ def false_alarm_section(episodes: int, seconds: float, seed: int, log=print) -> 
         out[f"missed_contacts_pct.{name}"] = p["missed_contacts_pct"]
         out[f"detection_delay_ms.{name}"] = p["detection_delay_ms"]
         out[f"contacts.{name}"] = p["contacts"]
+    return out
+
+
+# --- how the TDNN reads a simulated hand ---------------------------------------------------------
+
+
+def tdnn_reading_section(participants: int = 6, seed: int = 1, log=print) -> dict:
+    """The TDNN's estimate of the simulated people's presses, beside the hands' true force: a
+    shadow perception reads the same samples as push following on the F/T path, for cycle 1's
+    two passes of each participant (the robot drives and yields), and for a press on a standing
+    robot (a 25 N participant beside it, wheels holding still). Medians of |estimate| / |hand|
+    over the samples where the hand presses with more than 10 N."""
+    from canny_twin.robot.perception import ContactPerception
+    from canny_twin.scenes import hallway, passing
+    from canny_twin.scenes import people as people_model
+
+    lay = hallway.layout()
+    pop = people_model.study_population()[:participants]
+    ratios: dict[str, list[float]] = {"driving": [], "standing": []}
+
+    def reader(key: str):
+        shadow = ContactPerception("tdnn")
+        started = []
+
+        def on_step(scene, hand) -> None:
+            if not started:
+                shadow.read(scene.twin.read())  # starts at the first sample, as push following
+                started.append(True)
+            percept = shadow.read(scene.twin.read())
+            _, rotation = scene.twin.sensor_frame()
+            h = float(np.linalg.norm(hand[:2]))
+            if h > 10.0:
+                ratios[key].append(float(np.linalg.norm((rotation @ percept.wrench[:3])[:2]) / h))
+
+        return on_step
+
+    for k, participant in enumerate(pop):
+        scene = passing.HallwayScene(lay, [participant])
+        for s, start in enumerate(hallway.CYCLE1_START_CELLS):
+            path = np.stack([hallway.cell_centre(start), lay.goal_xy])
+            passing.run_pass(scene, path, force_source="ft", seed=seed + 2 * k + s,
+                             on_step=reader("driving"))  # fmt: skip
+    pusher = people_model.Participant("standing", 0.8, 1, 0.03, 25.0, 0.66)
+    scene = passing.HallwayScene(lay, [pusher])
+    scene.reset(scene.people[0].xy + np.array([0.6, -0.3]), seed=seed)
+    on_step = reader("standing")
+    for _ in range(200):
+        scene.people_act()
+        scene.twin.step(np.zeros(3))
+        on_step(scene, scene.observe())
+    out = {f"tdnn_over_hand.{key}": float(np.median(v)) if v else None for key, v in ratios.items()}
+    out.update({f"samples.{key}": len(v) for key, v in ratios.items()})
+    log(f"TDNN / hand force, median: driving {out['tdnn_over_hand.driving']:.2f} "
+        f"({out['samples.driving']} samples), standing {out['tdnn_over_hand.standing']:.2f} "
+        f"({out['samples.standing']})")  # fmt: skip
     return out
 
 
@@ -359,6 +419,8 @@ def main(argv: list[str] | None = None) -> dict:
             res[section] = table4_1_section(
                 budgets["examples"], budgets["epochs"], args.seed, args.data, backend
             )
+        elif section == "tdnn_reading":
+            res[section] = tdnn_reading_section(min(6, budgets["participants"]), args.seed + 1)
         elif section == "reaction":
             res[section] = reaction_section(budgets["episodes"], budgets["seconds"], args.seed)
         else:
