@@ -114,8 +114,9 @@ def tdnn_reading_section(participants: int = 6, seed: int = 1, log=print) -> dic
     """The TDNN's estimate of the simulated people's presses, beside the hands' true force: a
     shadow perception reads the same samples as push following on the F/T path, for cycle 1's
     two passes of each participant (the robot drives and yields), and for a press on a standing
-    robot (a 25 N participant beside it, wheels holding still). Medians of |estimate| / |hand|
-    over the samples where the hand presses with more than 10 N."""
+    robot (a 25 N participant beside it, wheels holding still). Medians of |estimate| / |hand|,
+    and of the tared F/T reading's planar force / |hand|, over the samples where the hand
+    presses with more than 10 N."""
     from canny_twin.robot.perception import ContactPerception
     from canny_twin.scenes import hallway, passing
     from canny_twin.scenes import people as people_model
@@ -123,6 +124,7 @@ def tdnn_reading_section(participants: int = 6, seed: int = 1, log=print) -> dic
     lay = hallway.layout()
     pop = people_model.study_population()[:participants]
     ratios: dict[str, list[float]] = {"driving": [], "standing": []}
+    raw: dict[str, list[float]] = {"driving": [], "standing": []}  # the tared F/T reading
 
     def reader(key: str):
         shadow = ContactPerception("tdnn")
@@ -132,11 +134,13 @@ def tdnn_reading_section(participants: int = 6, seed: int = 1, log=print) -> dic
             if not started:
                 shadow.read(scene.twin.read())  # starts at the first sample, as push following
                 started.append(True)
-            percept = shadow.read(scene.twin.read())
+            reading = scene.twin.read()
+            percept = shadow.read(reading)
             _, rotation = scene.twin.sensor_frame()
             h = float(np.linalg.norm(hand[:2]))
             if h > 10.0:
                 ratios[key].append(float(np.linalg.norm((rotation @ percept.wrench[:3])[:2]) / h))
+                raw[key].append(float(np.linalg.norm((rotation @ reading.ft[:3])[:2]) / h))
 
         return on_step
 
@@ -154,11 +158,19 @@ def tdnn_reading_section(participants: int = 6, seed: int = 1, log=print) -> dic
         scene.people_act()
         scene.twin.step(np.zeros(3))
         on_step(scene, scene.observe())
-    out = {f"tdnn_over_hand.{key}": float(np.median(v)) if v else None for key, v in ratios.items()}
+
+    def median(values: list[float]) -> float | None:
+        return float(np.median(values)) if values else None
+
+    out: dict = {f"tdnn_over_hand.{key}": median(v) for key, v in ratios.items()}
+    out.update({f"raw_over_hand.{key}": median(v) for key, v in raw.items()})
     out.update({f"samples.{key}": len(v) for key, v in ratios.items()})
-    log(f"TDNN / hand force, median: driving {out['tdnn_over_hand.driving']:.2f} "
+    log(
+        f"TDNN / hand force, median: driving {out['tdnn_over_hand.driving']:.2f} "
         f"({out['samples.driving']} samples), standing {out['tdnn_over_hand.standing']:.2f} "
-        f"({out['samples.standing']})")  # fmt: skip
+        f"({out['samples.standing']}); the tared F/T reading / hand: driving "
+        f"{out['raw_over_hand.driving']:.2f}, standing {out['raw_over_hand.standing']:.2f}"
+    )
     return out
 
 
