@@ -238,8 +238,8 @@ class ForceFeedback:
             percept = self._perception.read(reading)
             # only while the TDNN reports a push (its p, the F/T path's dead band in kind):
             # between pushes its estimate on a base that yields and brakes is not zero, and
-            # v_c = k F on it closed a loop that ran estimates of 300 N with no hand on the shell
-            # and drove the robot into the wall (half the twin study's runs missed the goal)
+            # v_c = k F on it closed a loop that ran the estimate up with no hand on the shell
+            # and drove the robot off its path
             return (rotation @ percept.wrench[:3])[:2] if percept.push else np.zeros(2)
         if self._ft is not None:
             return self._ft.update_world(reading.ft, reading.imu_acc, rotation)

@@ -565,8 +565,7 @@ class Person:
                 # press with a force: the arm's actuators become motors with torques J^T F and
                 # no servo damping (only the joints' own), so the hand rides along with a shell
                 # that slides past it; with the servo's damping the arm held the hand against
-                # the moving shell, and the friction (0.8) added up to 28 % to |F| (p95 52 N
-                # where the press asked for at most 40 N)
+                # the moving shell, and the friction (0.8) added to the press
                 self.model.actuator_gainprm[acts, 0] = 1.0
                 self.model.actuator_biasprm[acts, :3] = 0.0
                 strength = min(self._participant.push_strength_n, MAX_PUSH_FORCE)

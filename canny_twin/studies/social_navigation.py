@@ -554,6 +554,14 @@ def _push_metrics(env, policy, *, episodes: int, seed: int) -> dict:
     }
 
 
+def _register_push_env() -> None:
+    """CannyPush-v0 with the PPO section's 2,000-step episodes (its training and evaluation)."""
+    from canny_twin.envs import EnvRegistration, register_envs
+
+    register_envs([EnvRegistration("CannyPush-v0", "canny_twin.envs.push:CannyPushEnv",
+                                   max_episode_steps=2000)])  # fmt: skip
+
+
 PPO_MODEL = "push_ppo"  # the shipped PPO baseline (models/push_ppo.pt)
 PPO_SHIP_COMMAND = "python benchmarks/social_navigation.py --sections ppo --ship"
 PPO_EVAL_SEED = 5000  # the main job's fresh episodes of the shipped policy (training: 0, 1000)
@@ -565,12 +573,10 @@ def evaluate_shipped_ppo(episodes: int = 3, seed: int = PPO_EVAL_SEED) -> dict:
     import gymnasium as gym
 
     from canny_twin.data import shipped
-    from canny_twin.envs import EnvRegistration, register_envs
     from canny_twin.learners.push_policy import load_policy
 
     policy = load_policy(shipped.verified_file(PPO_MODEL))
-    register_envs([EnvRegistration("CannyPush-v0", "canny_twin.envs.push:CannyPushEnv",
-                                   max_episode_steps=2000)])  # fmt: skip
+    _register_push_env()
     env = gym.make("CannyPush-v0", participant=0)
     try:
         return _push_metrics(env, lambda o, e: policy.act(o), episodes=episodes, seed=seed)
@@ -587,12 +593,10 @@ def run_ppo(*, data: Path | None, quick: bool, seed: int, out: Path, ship: bool 
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    from canny_twin.envs import EnvRegistration, register_envs
     from canny_twin.scenes import hallway, navigation, passing
     from canny_twin.studies import interaction as social
 
-    register_envs([EnvRegistration("CannyPush-v0", "canny_twin.envs.push:CannyPushEnv",
-                                   max_episode_steps=2000)])  # fmt: skip
+    _register_push_env()
     # about 500 steps/s on the shared 2-core machine: 150k steps is about 5 minutes
     budget = 20_000 if quick else 150_000
     episodes = 3 if quick else 10

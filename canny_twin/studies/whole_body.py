@@ -112,7 +112,8 @@ def false_alarm_section(episodes: int, seconds: float, seed: int, log=print) -> 
 
 def tdnn_reading_section(participants: int = 6, seed: int = 1, log=print) -> dict:
     """The TDNN's estimate of the simulated people's presses, beside the hands' true force: a
-    shadow perception reads the same samples as push following on the F/T path, for cycle 1's
+    shadow perception takes its own reading (its own noise draw, so the passes are not bit for
+    bit those of the push section) of each step of push following on the F/T path, for cycle 1's
     two passes of each participant (the robot drives and yields), and for a press on a standing
     robot (a 25 N participant beside it, wheels holding still). Medians of |estimate| / |hand|,
     and of the tared F/T reading's planar force / |hand|, over the samples where the hand
