@@ -437,6 +437,37 @@ def _converged(ev: Evaluation, prev_ll: float, gradient: np.ndarray, config: IRL
     )
 
 
+class AdamAscent:
+    """Gradient ascent on a log-likelihood with Adam as published: the loss -L with L2 added
+    to its gradient (torch.optim.Adam semantics, ``weight_decay * lr``), the learning rate times
+    ``lr_decay`` every ``lr_decay_every`` steps and a fresh optimizer state then. Shared by the
+    static learner here and the time-extended one (:mod:`canny_twin.learners.timed_irl`)."""
+
+    def __init__(self, config: IRLConfig, n: int) -> None:
+        self.config = config
+        self.lr = config.learning_rate
+        self._n = n
+        self._reset()
+
+    def _reset(self) -> None:
+        self.m, self.v, self.t = np.zeros(self._n), np.zeros(self._n), 0
+
+    def step(self, theta: np.ndarray, gradient: np.ndarray, step: int) -> np.ndarray:
+        """theta after gradient step number ``step`` (0-based), before any clamping."""
+        config = self.config
+        beta1, beta2 = config.adam_betas
+        g = -gradient + config.weight_decay * self.lr * theta
+        self.t += 1
+        self.m = beta1 * self.m + (1.0 - beta1) * g
+        self.v = beta2 * self.v + (1.0 - beta2) * g * g
+        denom = np.sqrt(self.v) / np.sqrt(1.0 - beta2**self.t) + config.adam_eps
+        out = theta - self.lr / (1.0 - beta1**self.t) * self.m / denom
+        if step != 0 and step % config.lr_decay_every == 0:
+            self.lr *= config.lr_decay
+            self._reset()
+        return out
+
+
 def maxent_irl(
     *,
     free: np.ndarray,
@@ -460,9 +491,7 @@ def maxent_irl(
         raise ValueError("maxent_irl needs at least one demonstration")
     groups = group_demos(free=free, demos=demos)
     theta = np.asarray(config.init, dtype=float).copy()
-    beta1, beta2 = config.adam_betas
-    lr = config.learning_rate
-    m, v, t = np.zeros(4), np.zeros(4), 0
+    adam = AdamAscent(config, 4)
     potentials: Sequence[np.ndarray | None] | None = None
     lls, grads, thetas = [], [], []
     prev_ll, converged = -np.inf, False
@@ -478,16 +507,7 @@ def maxent_irl(
             thetas.append(theta)  # no step taken: theta stays the one that met the rule
             converged = True
             break
-        # Adam on the loss -L with L2 added to the gradient (torch.optim.Adam semantics).
-        g = -ev.gradient + config.weight_decay * lr * theta
-        t += 1
-        m = beta1 * m + (1.0 - beta1) * g
-        v = beta2 * v + (1.0 - beta2) * g * g
-        denom = np.sqrt(v) / np.sqrt(1.0 - beta2**t) + config.adam_eps
-        theta = _clamp(theta - lr / (1.0 - beta1**t) * m / denom)
-        if step != 0 and step % config.lr_decay_every == 0:
-            lr *= config.lr_decay
-            m, v, t = np.zeros(4), np.zeros(4), 0
+        theta = _clamp(adam.step(theta, ev.gradient, step))
         lls.append(ev.log_likelihood)
         grads.append(ev.gradient)
         thetas.append(theta)
