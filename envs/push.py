@@ -17,7 +17,7 @@ from canny_twin.robot.floors import Floor
 from canny_twin.robot.kinematics import world_to_body
 from canny_twin.robot.sensors import SensorNoise
 from canny_twin.robot.twin import CannyTwin
-from canny_twin.scenes import hallway
+from canny_twin.scenes import hallway, walkers
 from canny_twin.scenes.navigation import FORCE_GAIN, ForceFeedback, ForceSource
 from canny_twin.scenes.passing import ROBOT_YAW, HallwayScene
 from canny_twin.scenes.people import Participant, get_participant, study_population
@@ -64,7 +64,8 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
     raise ``ValueError`` (the base class' check).
 
     ## Observation
-    ``Box(-1e4, 1e4, (21 + 2 P,), float32)``, P the number of people, in this order:
+    ``Box(-1e4, 1e4, (21 + 2 P,), float32)`` (``21 + 4 P`` with ``walk``), P the number of
+    people, in this order:
 
     | index | quantity | unit |
     | --- | --- | --- |
@@ -73,6 +74,7 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
     | 4-6 | measured body twist vx, vy, omega | m/s, rad/s |
     | 7-8 | goal relative to the robot, base frame | m |
     | 9-(8+2P) | each person relative to the robot, base frame | m |
+    | (with ``walk``) next 2P | each person's walking velocity, base frame | m/s |
     | next 6 | tared F/T reading Fx, Fy, Fz, Tx, Ty, Tz (sensor frame) | N, N m |
     | next 3 | IMU specific force | m/s^2 |
     | last 3 | IMU angular rate | rad/s |
@@ -89,7 +91,8 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
     ## Starting State
     The robot at rest facing -x at the start cell's centre, shifted sideways by a uniform offset
     in ``[-start_offset, start_offset]`` m (the study's cycle-1 starts were +-0.4 m); the people
-    stand with their arms down.
+    stand with their arms down (with ``walk``: at the start of a walk drawn from the episode's
+    seed, :func:`canny_twin.scenes.walkers.sample_walk`).
 
     ## Episode End
     Terminated when the robot is within ``goal_tolerance`` of the goal (``info["is_success"]``)
@@ -101,6 +104,10 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
     - ``participant``: study index, id (``p00`` ...), :class:`Participant`, or a sequence of
       them (one per person); ``None`` takes the study population from the first.
     - ``n_people``: 1 (the study) or 2 (Fig. 5.13, top).
+    - ``walk``: ``None`` (the study: people stand), a kind of :data:`canny_twin.scenes.walkers.
+      WALK_KINDS` (``"oncoming"``, ``"crossing"``, ``"overtaking"``) or ``"mixed"`` (one of them
+      per person and episode): the people walk the hallway and push a robot that comes closer
+      than they like (issue 17 item 4); the observation then also holds their velocities.
     - ``obstacle``: the narrowed corridor of Fig. 5.13 (bottom); one person only.
     - ``floor``: floor preset or :class:`Floor`; ``noise``: sensor noise model.
     - ``force_source``: ``"ft"`` (filtered F/T reading), ``"contact"`` (ground truth) or a filter
@@ -114,7 +121,7 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
 
     ## Version History
     - v0: initial version (hallway of the study, articulated people with hidden preferences,
-      F/T force feedback).
+      F/T force feedback); ``walk`` added later (people who walk), the default unchanged.
     """
 
     def __init__(
@@ -123,6 +130,7 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         participant: str | int | Participant | Sequence[str | int | Participant] | None = None,
         n_people: int = 1,
         obstacle: bool = False,
+        walk: str | None = None,
         floor: str | Floor = "vinyl",
         noise: SensorNoise | None = None,
         force_source: ForceSource = "ft",
@@ -150,8 +158,12 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
                    "push_weight": push_weight, "goal_reward": goal_reward}  # fmt: skip
         for name, value in weights.items():
             require_real(owner, name, value, low=-math.inf)
+        if walk is not None and walk not in (*walkers.WALK_KINDS, "mixed"):
+            raise ValueError(f"walk must be None, 'mixed' or one of {walkers.WALK_KINDS}, got "
+                             f"{walk!r}")  # fmt: skip
+        self.walk = walk
         variant = "obstacle" if obstacle else ("two_people" if n_people == 2 else "one_person")
-        self.layout = hallway.layout(variant)
+        self.layout = hallway.layout(variant, moving=walk is not None)
         self.participants = _participants(participant, n_people)
         super().__init__(  # builds the hallway scene and steps its twin (_make_twin)
             floor=floor,
@@ -175,7 +187,7 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         self.weights = (float(progress_weight), float(discomfort_weight), float(push_weight))
         self.goal_reward = float(goal_reward)
         self._goal = self.layout.goal_xy
-        dim = 21 + 2 * n_people
+        dim = 21 + (2 if walk is None else 4) * n_people
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (dim,), np.float32)
         self._dist = self._prev_dist = 0.0
         self._hand = np.zeros(3)
@@ -199,13 +211,15 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         self._reading = self.twin.read()  # the step's outcome, read by obs, reward, end, info
         xy = self.twin.base_pose()[:2]
         self._prev_dist, self._dist = self._dist, float(np.linalg.norm(self._goal - xy))
-        people = self.layout.people_xy
+        people = self.scene.people_xy
         self._min_dist = min(self._min_dist, float(np.linalg.norm(people - xy, axis=1).min()))
 
     def _get_obs(self) -> np.ndarray:
         pose = self.twin.base_pose()
         reading = self._reading
-        rel = [world_to_body(t - pose[:2], pose[2]) for t in (self._goal, *self.layout.people_xy)]
+        rel = [world_to_body(t - pose[:2], pose[2]) for t in (self._goal, *self.scene.people_xy)]
+        if self.walk is not None:
+            rel += [world_to_body(p.velocity, pose[2]) for p in self.scene.people]
         return (
             np.concatenate(
                 [
@@ -253,11 +267,20 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
     def reset_model(self) -> np.ndarray:
         offset = float(self.np_random.uniform(-self.start_offset, self.start_offset))
         start = self.layout.start_xy + np.array([0.0, offset])
-        self.scene.reset(start, yaw=ROBOT_YAW)
+        walks = None
+        if self.walk is not None:
+            kinds = walkers.WALK_KINDS
+            walks = [
+                walkers.sample_walk(self.walk if self.walk != "mixed"
+                                    else kinds[int(self.np_random.integers(len(kinds)))],
+                                    self.np_random, lay=self.layout)
+                for _ in self.scene.people
+            ]  # fmt: skip
+        self.scene.reset(start, yaw=ROBOT_YAW, walks=walks)
         self.feedback.reset(self.twin)
         self._hand = np.zeros(3)
         self._dist = self._prev_dist = float(np.linalg.norm(self._goal - start))
-        self._min_dist = float(np.linalg.norm(self.layout.people_xy - start, axis=1).min())
+        self._min_dist = float(np.linalg.norm(self.scene.people_xy - start, axis=1).min())
         self._reading = self.twin.read()
         return self._get_obs()
 
@@ -265,7 +288,7 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         return {
             "robot_xy": self.twin.base_pose()[:2],
             "goal_xy": self._goal.copy(),
-            "people_xy": self.layout.people_xy.copy(),
+            "people_xy": self.scene.people_xy.copy(),
             "participants": [p.id for p in self.participants],
         }
 

@@ -87,6 +87,9 @@ class HallwayLayout:
     """x of the end-wall faces, m."""
     people_yaw: tuple[float, ...] = field(default=())
     """Heading of each person (default: facing the oncoming robot, +x)."""
+    moving: bool = False
+    """Build the people as mocap bodies that can walk (``Person.walk``,
+    :mod:`canny_twin.scenes.walkers`); ``people_cells`` are then where they stand without a walk."""
 
     @property
     def people_xy(self) -> np.ndarray:
@@ -118,14 +121,17 @@ class HallwayLayout:
         )
 
 
-def layout(variant: str = "one_person") -> HallwayLayout:
-    """A named scene: ``one_person`` (the study), ``two_people`` or ``obstacle`` (Fig. 5.13)."""
+def layout(variant: str = "one_person", *, moving: bool = False) -> HallwayLayout:
+    """A named scene: ``one_person`` (the study), ``two_people`` or ``obstacle`` (Fig. 5.13);
+    ``moving`` builds its people so that they can walk (issue 17 item 4)."""
     if variant == "one_person":
-        return HallwayLayout()
+        return HallwayLayout(moving=moving)
     if variant == "two_people":
-        return HallwayLayout(people_cells=TWO_PEOPLE_CELLS)
+        return HallwayLayout(people_cells=TWO_PEOPLE_CELLS, moving=moving)
     if variant == "obstacle":
-        return HallwayLayout(people_cells=(OBSTACLE_PERSON_CELL,), obstacles=(OBSTACLE_BOX,))
+        return HallwayLayout(
+            people_cells=(OBSTACLE_PERSON_CELL,), obstacles=(OBSTACLE_BOX,), moving=moving
+        )
     raise ValueError(f"unknown hallway variant {variant!r}; use one_person, two_people, obstacle")
 
 
@@ -164,7 +170,7 @@ def build_hallway_spec(
 
     spec = build_spec(floor=floor, obstacles=(*lay.walls(), *lay.obstacles))
     for k, xy in enumerate(lay.people_xy):
-        add_person(spec, index=k, xy=xy, yaw=lay.yaw_of(k))
+        add_person(spec, index=k, xy=xy, yaw=lay.yaw_of(k), mocap=lay.moving)
     spec.stat.center = [float(np.mean(lay.wall_x)), float(np.mean(lay.wall_y)), 0.6]
     spec.stat.extent = 6.0
     return spec

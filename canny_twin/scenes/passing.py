@@ -25,9 +25,10 @@ from canny_twin.robot import constants as C
 from canny_twin.robot.floors import Floor
 from canny_twin.robot.sensors import SensorNoise
 from canny_twin.robot.twin import CannyTwin
-from canny_twin.scenes import hallway
+from canny_twin.scenes import hallway, walkers
 from canny_twin.scenes.navigation import ForceFeedback, ForceSource, PathFollower, navigation_twist
 from canny_twin.scenes.people import Participant, Person
+from canny_twin.scenes.walkers import Walk
 
 ROBOT_YAW = math.pi  # the robot faces its direction of travel, -x
 #: Radius (m) around a person's centre that their resting body and arms occupy: the hanging hands
@@ -87,6 +88,10 @@ class HallwayScene:
             )
             for k, p in enumerate(participants)
         ]
+        margin = walkers.WALL_CLEARANCE
+        for person in self.people:  # walkers step aside no closer to a wall than they walk
+            person.bounds = (np.array([lay.wall_x[0], lay.wall_y[0]]) + margin,
+                             np.array([lay.wall_x[1], lay.wall_y[1]]) - margin)  # fmt: skip
 
     def spawn_clearance(self, xy: np.ndarray) -> float:
         """Free space (m) between the shell at ``xy`` and the nearest wall, obstacle or resting
@@ -102,17 +107,40 @@ class HallwayScene:
             dy = max(abs(xy[1] - box.pos[1]) - box.size[1], 0.0)
             gaps.append(math.hypot(dx, dy))
         gaps = [g - C.SHELL_CIRCUMRADIUS for g in gaps]
-        for p in lay.people_xy:
+        for p in self.people_xy:
             gaps.append(float(np.linalg.norm(xy - p)) - C.SHELL_CIRCUMRADIUS - PERSON_FOOTPRINT)
         return float(min(gaps))
 
-    def reset(self, xy: np.ndarray, *, yaw: float = ROBOT_YAW, seed: int | None = None) -> None:
+    @property
+    def people_xy(self) -> np.ndarray:
+        """Where the people stand now (walkers move), world (P, 2)."""
+        return np.array([p.xy for p in self.people]).reshape(-1, 2)
+
+    def reset(
+        self,
+        xy: np.ndarray,
+        *,
+        yaw: float = ROBOT_YAW,
+        seed: int | None = None,
+        walks: Sequence[Walk | None] | None = None,
+    ) -> None:
         """Robot at rest at ``xy``, people with arms down and no pushes counted; with ``seed``
-        the sensor noise restarts from it, so a run does not depend on the runs before it.
+        the sensor noise restarts from it, so a run does not depend on the runs before it;
+        ``walks`` (one per person, ``None`` standing) sets what the people walk from now on
+        (a scene built with ``HallwayLayout(moving=True)``; kept until the next ``walks``).
 
         Raises ``ValueError`` where the shell would overlap a wall, an obstacle or a person's
         resting body and arms (:meth:`spawn_clearance` < 0): started inside another body the
         contact solver shoots the robot away or tips it over."""
+        if walks is not None:
+            if len(walks) != len(self.people):
+                raise ValueError(f"{len(self.people)} people but {len(walks)} walks")
+            for person, walk in zip(self.people, walks, strict=True):
+                person.walk = walk
+        for person in self.people:
+            person.reset()  # at their walk's start: the clearance is checked against it
+            if person.movable:  # the twin's reset restores mocap bodies from body_pos
+                self.model.body_pos[person.body, :2] = person.xy
         clearance = self.spawn_clearance(xy)
         if clearance < 0.0:
             raise ValueError(
@@ -123,8 +151,8 @@ class HallwayScene:
         if seed is not None:
             self.twin.seed_noise(seed)
         for person in self.people:
-            person.reset()
             person.rest(self.twin.data)
+        mujoco.mj_forward(self.model, self.twin.data)
 
     def people_act(self) -> None:
         """Every person decides and sets their arm servos (before the twin steps)."""
@@ -152,6 +180,7 @@ class PassRecord:
     duration_s: float
     discomfort: float  # time integral of the first person's discomfort, m s
     tipped: bool = False  # the base tilted past C.TIPPED_TILT: the pass ended there
+    people_track: np.ndarray | None = None  # (T, P, 2) the people's positions (walkers move)
 
 
 def run_pass(
@@ -163,17 +192,22 @@ def run_pass(
     pushes_enabled: bool = True,
     on_step: Callable[[HallwayScene, np.ndarray], None] | None = None,
     seed: int = 0,
+    walks: Sequence[Walk | None] | None = None,
+    velocity: Callable[[HallwayScene, float], np.ndarray] | None = None,
 ) -> PassRecord:
     """Drive ``path_xy`` from its first point with the path follower and the people's pushes
     (v_r = v_n + k F, Eq. 5.6-5.7) until the goal or ``max_time``; ``on_step(scene, hand)``
     is called after every control step (e.g. to record a replay). ``seed`` seeds the sensor
-    noise: the same path and seed give the same run on any scene, whatever ran on it before."""
+    noise: the same path and seed give the same run on any scene, whatever ran on it before.
+    ``walks`` sets what the people walk (``HallwayScene.reset``); ``velocity(scene, t)``, if
+    given, replaces the path follower's v_n (a planner that replans as it goes; the path is then
+    only where the robot starts and ends)."""
     follower = PathFollower(path_xy)
     feedback = ForceFeedback(source=force_source)
-    scene.reset(follower.path[0], seed=seed)
+    scene.reset(follower.path[0], seed=seed, walks=walks)
     twin = scene.twin
     feedback.reset(twin)
-    xs, fs = [], []
+    xs, fs, track = [], [], []
     discomfort = 0.0
     reached = tipped = False
     hand = np.zeros(3)  # the hands' force after the previous step (what "contact" reads)
@@ -184,7 +218,7 @@ def run_pass(
             break
         if pushes_enabled:
             scene.people_act()
-        v = follower.velocity(pose[:2])
+        v = follower.velocity(pose[:2]) if velocity is None else velocity(scene, twin.data.time)
         v = v + feedback.velocity(feedback.force(twin, hand))
         twin.step(navigation_twist(v, yaw=pose[2], yaw_ref=ROBOT_YAW))
         hand = scene.observe()
@@ -192,6 +226,7 @@ def run_pass(
             on_step(scene, hand)
         xs.append(twin.base_pose()[:2])
         fs.append(hand[:2])
+        track.append(scene.people_xy)
         if scene.people:
             discomfort += scene.people[0].event.discomfort_m * twin.control_dt
         if twin.tilt() > C.TIPPED_TILT:  # as the environments do: a tipped robot's run is over
@@ -206,6 +241,7 @@ def run_pass(
         duration_s=len(xs) * twin.control_dt,
         discomfort=discomfort,
         tipped=tipped,
+        people_track=np.array(track).reshape(len(xs), len(scene.people), 2),
     )
 
 
@@ -260,3 +296,41 @@ def grid_to_world_path(cells: np.ndarray) -> np.ndarray:
     smooth = xy.copy()
     smooth[1:-1] = (xy[:-2] + xy[1:-1] + xy[2:]) / 3.0
     return smooth
+
+
+def to_timed_grid_path(
+    xy: np.ndarray,
+    *,
+    free: np.ndarray,
+    start: hallway.Cell,
+    goal: hallway.Cell,
+    record_dt: float,
+    step_s: float,
+) -> np.ndarray:
+    """A recorded trajectory (``xy[k]`` at ``(k + 1) record_dt``) as a path in space and time for
+    the time-extended IRL (:mod:`canny_twin.learners.timed_irl`): the cell at every ``step_s``
+    from ``start`` at time 0, moving at most one cell per index per step. Where the robot moved
+    faster than that (a push), the path follows a step behind and catches up when it slows; after
+    the recording it walks on to ``goal``. Positions outside the free cells move to the nearest
+    free cell."""
+    from scipy import ndimage
+
+    xy = np.asarray(xy, float)
+    times = (np.arange(len(xy)) + 1) * record_dt
+    steps = np.arange(1, int(times[-1] / step_s) + 1) * step_s
+    at = np.stack([np.interp(steps, times, xy[:, 0]), np.interp(steps, times, xy[:, 1])], axis=1)
+    cells = hallway.world_to_cell(at)
+    cells[:, 0] = np.clip(cells[:, 0], 0, free.shape[0] - 1)
+    cells[:, 1] = np.clip(cells[:, 1], 0, free.shape[1] - 1)
+    _, (ni, nj) = ndimage.distance_transform_edt(~free, return_indices=True)
+    cells = np.stack([ni[cells[:, 0], cells[:, 1]], nj[cells[:, 0], cells[:, 1]]], axis=1)
+    path = [np.array(start)]
+    goal_a = np.array(goal)
+    for c in [*cells, *([goal_a] * (free.shape[0] + free.shape[1]))]:
+        if (path[-1] == goal_a).all():
+            break
+        nxt = path[-1] + np.clip(c - path[-1], -1, 1)
+        if not free[tuple(nxt)]:  # a diagonal past a corner: move along one index only
+            nxt = path[-1] + np.r_[np.clip(c[0] - path[-1][0], -1, 1), 0]
+        path.append(nxt)
+    return np.array(path, dtype=np.int64)

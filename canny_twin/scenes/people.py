@@ -40,6 +40,7 @@ import numpy as np
 
 from canny_twin.robot import constants as C
 from canny_twin.scenes.force_stick import MAX_PUSH_FORCE
+from canny_twin.scenes.walkers import Walk, lane_step
 
 # --- body (metres, kg) --------------------------------------------------------------------------
 LEG_HEIGHT = 0.9
@@ -96,6 +97,8 @@ PUSH_RISE_S = 0.3
 #: vertex, constants.TIPPED_TILT's geometry), within the participants' 15-35 N; a hand pressing
 #: with a force, unlike one held at a depth, would otherwise follow the shell over.
 EASE_OFF_TILT = math.radians(5.0)
+#: How far ahead a walking person looks when they judge how close the robot will pass, s.
+WALK_CONCERN_S = 3.0
 #: Contact gaps shorter than this count as one push, s.
 PUSH_MERGE_GAP = 0.3
 
@@ -126,8 +129,12 @@ def _capsule(body, length: float, radius: float, rgba: list[float]) -> None:
     geom.contype, geom.conaffinity = 0, 0
 
 
-def add_person(spec: mujoco.MjSpec, *, index: int, xy: np.ndarray, yaw: float = 0.0) -> None:
-    """Add standing person ``index`` at ``xy`` facing ``yaw`` (0: +x) to ``spec``.
+def add_person(
+    spec: mujoco.MjSpec, *, index: int, xy: np.ndarray, yaw: float = 0.0, mocap: bool = False
+) -> None:
+    """Add standing person ``index`` at ``xy`` facing ``yaw`` (0: +x) to ``spec``; with
+    ``mocap`` the body is a mocap body that :class:`Person` moves along a walk
+    (:mod:`canny_twin.scenes.walkers`), kinematically, as a person's legs would.
 
     Names: body ``person<k>``, geoms ``person<k>_{legs,torso,head}``, per arm ``<a>`` in
     left/right the joints ``person<k>_<a>_{shoulder_yaw,shoulder_pitch,elbow}``, their position
@@ -139,6 +146,7 @@ def add_person(spec: mujoco.MjSpec, *, index: int, xy: np.ndarray, yaw: float = 
     body.name = name
     body.pos = [float(xy[0]), float(xy[1]), 0.0]
     body.quat = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+    body.mocap = bool(mocap)
     cloth = [0.25, 0.35, 0.6, 1.0]
     skin = [0.9, 0.75, 0.62, 1.0]
     # The body collides with the robot (contype 1) but not with the hand (conaffinity 0).
@@ -331,6 +339,17 @@ def predicted_distance(
     return float(np.hypot(rel[0], rel[1]))
 
 
+def closest_approach(rel: np.ndarray, rel_velocity: np.ndarray,
+                     horizon_s: float = WALK_CONCERN_S) -> float:  # fmt: skip
+    """The smallest distance (m) of a robot at ``rel`` moving with ``rel_velocity`` (both
+    relative to the person) within ``horizon_s``, if both keep their velocities: what a walking
+    person expects (a standing one judges the robot's course, :func:`predicted_distance`)."""
+    rel, vel = np.asarray(rel, float), np.asarray(rel_velocity, float)
+    vv = float(vel @ vel)
+    tau = 0.0 if vv < 1e-12 else min(max(-float(rel @ vel) / vv, 0.0), horizon_s)
+    return float(np.linalg.norm(rel + tau * vel))
+
+
 def discomfort(participant: Participant, predicted: float) -> float:
     """How far (m) the predicted passing distance falls short of the preferred one (>= 0)."""
     return max(0.0, participant.preferred_distance_m - predicted)
@@ -441,10 +460,14 @@ class Person:
         body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
         if body < 0:
             raise KeyError(f"model has no person body {name!r} (add_person first)")
-        self.xy = model.body_pos[body, :2].copy()
-        yaw = 2.0 * math.atan2(model.body_quat[body, 3], model.body_quat[body, 0])
-        self._rot = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
-        self.course, self.left = course_frame(start_xy, goal_xy)
+        self._home_xy = model.body_pos[body, :2].copy()
+        self._home_yaw = 2.0 * math.atan2(model.body_quat[body, 3], model.body_quat[body, 0])
+        self.body = body
+        self._mocap = int(model.body_mocapid[body])
+        self.course, self._course_left = course_frame(start_xy, goal_xy)
+        self._walk: Walk | None = None
+        #: (lower, upper) world corners a walker stays within (side steps), set by the scene
+        self.bounds: tuple[np.ndarray, np.ndarray] | None = None
         self.shell_geom = shell_geom
 
         def ids(kind: mujoco.mjtObj, suffix: str) -> np.ndarray:
@@ -485,8 +508,51 @@ class Person:
         )
         self.model.actuator_forcerange[self.actuators.ravel()] = (-limit, limit)
 
+    @property
+    def movable(self) -> bool:
+        """Whether the scene built this person as a mocap body that can walk."""
+        return self._mocap >= 0
+
+    @property
+    def walk(self) -> Walk | None:
+        """The walk this person walks from the next :meth:`reset` (``None``: stands still)."""
+        return self._walk
+
+    @walk.setter
+    def walk(self, walk: Walk | None) -> None:
+        if walk is not None and self._mocap < 0:
+            raise ValueError(
+                f"person {self.index} cannot walk: the scene built them standing "
+                "(a HallwayLayout with moving=True builds people that walk)"
+            )
+        self._walk = walk
+
+    def _place(self, xy: np.ndarray, yaw: float) -> None:
+        """Stand at ``xy`` facing ``yaw``: the frame the arms are commanded in."""
+        self.xy = np.asarray(xy, float).copy()
+        self.yaw = float(yaw)
+        c, s = math.cos(yaw), math.sin(yaw)
+        self._rot = np.array([[c, -s], [s, c]])
+        # a standing person faces the oncoming robot (their left is the course's left); a walker
+        # faces where they walk
+        self.left = self._course_left if self._walk is None else np.array([-s, c])
+
+    def _write_mocap(self, data: mujoco.MjData) -> None:
+        if self._mocap >= 0:
+            data.mocap_pos[self._mocap, :2] = self.xy
+            data.mocap_quat[self._mocap] = (math.cos(self.yaw / 2), 0, 0, math.sin(self.yaw / 2))
+
     def reset(self) -> None:
-        """Arms down, not intervening, no pushes counted."""
+        """Arms down, not intervening, no pushes counted; at the walk's start, if walking."""
+        if self._walk is None:
+            self._place(self._home_xy, self._home_yaw)
+        else:
+            self._place(self._walk.position(0.0), self._walk.heading)
+        self.walked_m = 0.0
+        self.aside_m = 0.0  # how far the walker stepped aside (to their left), m
+        self.velocity = np.zeros(2)  # the walking velocity of the last step, m/s
+        self._robot_xy: np.ndarray | None = None
+        self._robot_velocity = np.zeros(2)  # what the person sees the robot do, m/s
         self.engaged = False
         self.pushes = 0
         self._last_contact_t = -math.inf
@@ -495,11 +561,45 @@ class Person:
         self._press_t0 = -math.inf  # when the current push first touched, s
 
     def rest(self, data: mujoco.MjData) -> None:
-        """Put both arms at rest (servo targets and joint positions)."""
+        """Put both arms at rest (servo targets and joint positions) and the body where it
+        stands."""
         data.ctrl[self.actuators.ravel()] = 0.0
+        self._write_mocap(data)
+
+    def _step_walk(self, data: mujoco.MjData, robot_xy: np.ndarray, dt: float) -> None:
+        """Walk on for ``dt`` (waiting for a robot in the lane ahead, walkers.lane_speed)."""
+        walk = self._walk
+        if walk is None:
+            return
+        speed = side = 0.0
+        if data.time >= walk.start_s and self.walked_m < walk.length_m:
+            speed, side = lane_step(walk, self.xy, robot_xy, self._robot_velocity)
+            if self.engaged and data.time - self._last_contact_t <= PUSH_MERGE_GAP:
+                # while their hand presses on the robot a walker keeps pace with it along their
+                # way (an assumption: one cannot push a robot well while walking past it); the
+                # hand's first touch comes at walking pace, the largest forces of a walker's push
+                along = float(self._robot_velocity @ walk.direction)
+                speed = min(speed, max(along, 0.0))
+        before = self.xy
+        self.walked_m = min(self.walked_m + speed * dt, walk.length_m)
+        left = np.array([-walk.direction[1], walk.direction[0]])
+        self.aside_m += side * dt
+        xy = walk.position(self.walked_m) + self.aside_m * left
+        if self.bounds is not None:  # a side step stops at the walls
+            lo, hi = self.bounds
+            xy = np.clip(xy, lo, hi)
+            self.aside_m = float((xy - walk.position(self.walked_m)) @ left)
+        self.velocity = (xy - before) / dt
+        self._place(xy, walk.heading)
+        self._write_mocap(data)
 
     def predicted(self, robot_xy: np.ndarray) -> float:
-        """The person's predicted passing distance of the robot (see the module docstring)."""
+        """The person's predicted passing distance of the robot (see the module docstring); a
+        walker, whose own course is not the robot's, judges the distance as it is."""
+        if self._walk is not None:
+            walking = self._walk.velocity if self.walked_m < self._walk.length_m else np.zeros(2)
+            return closest_approach(np.asarray(robot_xy, float) - self.xy,
+                                    self._robot_velocity - walking)  # fmt: skip
         return predicted_distance(robot_xy, self.xy, course=self.course, left=self.left)
 
     def act(
@@ -509,6 +609,11 @@ class Person:
         the control period (the commanded hand point moves at most HAND_SPEED * dt), ``tilt``
         the robot base's tilt (rad): a pressing person eases off a robot that starts to tip."""
         p = self.participant
+        robot_xy = np.asarray(robot_xy, float)
+        if self._robot_xy is not None:
+            self._robot_velocity = (robot_xy - self._robot_xy) / dt
+        self._robot_xy = robot_xy.copy()
+        self._step_walk(data, robot_xy, dt)
         predicted = self.predicted(robot_xy)
         short = discomfort(p, predicted)
         if not self.engaged and short > p.tolerance_m:
@@ -521,8 +626,11 @@ class Person:
         if self.engaged:
             rel = np.asarray(robot_xy, float) - self.xy
             offset = float(rel @ self.left)
-            sign = p.side if p.side * offset > -SIDE_CROSSOVER else (1 if offset > 0 else -1)
-            push = sign * self.left
+            if self._walk is None:
+                sign = p.side if p.side * offset > -SIDE_CROSSOVER else (1 if offset > 0 else -1)
+                push = sign * self.left
+            else:  # a walker pushes the robot out of their lane, to the side it is on
+                push = (1.0 if offset >= 0.0 else -1.0) * self.left
             arm = 0 if offset >= 0 else 1  # the arm on the robot's side
             shoulder = self.xy + self._rot @ self.shoulder_local[arm]
             # Press where the shell's normal is the push direction (a sideways push) if the
