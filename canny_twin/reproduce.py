@@ -626,6 +626,61 @@ def stage_push(args: argparse.Namespace, log: Progress) -> StageResult:
     return out
 
 
+MOVING_QUICK_PARTICIPANTS = 2  # one per core
+
+
+def stage_moving(args: argparse.Namespace, log: Progress) -> StageResult:
+    """Beyond the thesis (issue 17 item 4): people who walk; the static reward against the
+    time-extended one, learned from the same pushed runs, on fresh walks."""
+    from canny_twin.backends import Backend
+    from canny_twin.replay.moving import write_moving_replay
+    from canny_twin.studies import whole_body
+
+    options = _backend(args)
+    backend = Backend(options["backend"], options["workers"], options["address"])
+    kept: list = []
+    budgets = whole_body.MOVING_FULL if args.full else whole_body.MOVING_QUICK
+    participants = 13 if args.full else MOVING_QUICK_PARTICIPANTS
+    res = whole_body.moving_section(participants, 0, backend, log=log, keep=kept, **budgets)
+    basis = f"{'full' if args.full else 'quick'} run, {participants} simulated participants"
+    static, timed = res["static_reward"], res["time_reward"]
+    finding = Finding(
+        "moving.fewer_pushes_with_time_reward",
+        "people who walk: pushes per run, static -> time-extended reward",
+        f"{static['pushes']:.2f} -> {timed['pushes']:.2f}",
+        "beyond the thesis (Sec. 5.5.5, 5.6)",
+        "fewer with time",
+        timed["pushes"] < static["pushes"],
+        basis,
+        timed["pushes"],
+    )
+    out = StageResult()
+    if args.full:
+        out.findings = [finding]
+    else:
+        out.quick = [finding]
+    for name in ("static_reward", "time_reward"):
+        v = res[name]
+        out.rows.append((
+            f"{name.replace('_', ' ')}: min distance / time to goal / reached ({basis})",
+            f"{v['min_dist_m']:.2f} m / {num(v['time_to_goal_s'], 1)} s / "
+            f"{100 * v['reached']:.0f} %", "-",
+        ))  # fmt: skip
+    committed = REPO / "results" / "whole_body.json"
+    try:
+        full = json.loads(committed.read_text())["moving"]
+        out.rows.append((
+            f"full run ({full['participants']} participants, results/whole_body.json): pushes "
+            "per run, static -> time-extended",
+            f"{full['static_reward']['pushes']:.2f} -> {full['time_reward']['pushes']:.2f}",
+            "-",
+        ))  # fmt: skip
+    except (OSError, KeyError, ValueError) as err:
+        out.rows.append(("full run of the moving people", f"not found: {err}", "-"))
+    out.files = write_moving_replay(args.out, result=kept[0], kind="crossing")
+    return out
+
+
 CONTACT_EPISODES_PER_KIND = 6  # of the full run's test episodes: about 125 fresh events
 
 
@@ -789,6 +844,7 @@ STAGES: dict[str, Callable[[argparse.Namespace, Progress], StageResult]] = {
     "collision": stage_collision,
     "irl_real": stage_irl_real,
     "push": stage_push,
+    "moving": stage_moving,
     "contact": stage_contact,
     "people": stage_people,
 }

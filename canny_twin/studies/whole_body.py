@@ -26,18 +26,24 @@ estimate by default (``raw``: the tared reading the thesis' chapter 4 thresholds
 * ``reaction``: ``CannyCollision-v0``'s reaction policy (``reaction=True``) on the four motion
   types in the test rooms: collisions stopped after a touch, false stops, delay, map marks;
 * ``tdnn_reading``: the TDNN's estimate of the simulated hands' presses against their true
-  force, while the robot drives and yields and on a standing robot.
+  force, while the robot drives and yields and on a standing robot;
+* ``moving``: people who walk the hallway (oncoming, crossing, overtaking) and push; per
+  participant the static reward and the time-extended one learned from the same pushed runs,
+  then both planners on fresh walks (:mod:`canny_twin.studies.moving_people`): pushes per run,
+  the smallest distance, the time to the goal.
 
 Writes ``results/whole_body.json`` with the keys of issue 17 (``false_alarms_per_h.<raw|
 filtered>.<motion>``, ``missed_contacts_pct.<raw|filtered>``, ``detection_delay_ms.<raw|
 filtered>``, ``table4_1.<raw|filtered>.ap``, ``push.<ft|tdnn>.*``, ``reaction.motions.*``,
-``tdnn_reading.*``) and what is marked met or missed. The moving people of issue 17 are not part
-of it yet.
+``tdnn_reading.*``, ``moving.<static_reward|time_reward>.<pushes|min_dist_m|time_to_goal_s>``)
+and what is marked met or missed. A run of some sections keeps the other sections' last results
+in the file (each with its own provenance).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -51,13 +57,17 @@ from canny_twin.robot import constants as C
 from canny_twin.studies.social_navigation import THESIS_PUSH_MAX_N, force_stats, k_matches_real
 
 RESULTS = REPO / "results"
-SECTIONS = ("false_alarms", "table4_1", "push", "reaction", "tdnn_reading")
+SECTIONS = ("false_alarms", "table4_1", "push", "reaction", "tdnn_reading", "moving")
 MOTIONS = ("forward", "turning", "spinning", "braking")  # the issue's four
 PERCEPTIONS = {"raw": None, "filtered": "tdnn"}  # CollisionConfig.perception per name
 FORCE_SOURCES = ("ft", "tdnn")  # push following: the study's F/T path, the TDNN
 
 FULL = {"episodes": 24, "seconds": 10.0, "examples": 40_000, "epochs": 5, "participants": 13}
 QUICK = {"episodes": 6, "seconds": 5.0, "examples": 6_000, "epochs": 2, "participants": 3}
+#: The moving-people section per size: demonstrations and evaluation walks per walk kind and
+#: participant, IRL steps at most (both learners).
+MOVING_FULL = {"demos_per_kind": 2, "evals_per_kind": 2, "max_iterations": 200}
+MOVING_QUICK = {"demos_per_kind": 1, "evals_per_kind": 1, "max_iterations": 100}
 
 
 # --- false alarms ---------------------------------------------------------------------------------
@@ -357,6 +367,50 @@ def push_section(participants: int, seed: int, backend: Backend, log=print) -> d
     return out
 
 
+def moving_section(participants: int, seed: int, backend: Backend, *, demos_per_kind: int,
+                   evals_per_kind: int, max_iterations: int, log=print,
+                   keep: list | None = None) -> dict:  # fmt: skip
+    """Static against time-extended reward with people who walk, the same participants, walks
+    and seeds for both (:mod:`canny_twin.studies.moving_people`); ``keep`` receives each
+    participant's :class:`~canny_twin.studies.moving_people.MovingResult`."""
+    from canny_twin.scenes import people as people_model
+    from canny_twin.studies import moving_people as mp
+
+    population = people_model.study_population()[:participants]
+    jobs = [(p, seed + k, demos_per_kind, evals_per_kind, max_iterations)
+            for k, p in enumerate(population)]  # fmt: skip
+    done = dict(run_shards(mp.moving_participant, jobs, backend))
+    results = [done[k] for k in range(len(jobs))]
+    if keep is not None:
+        keep.extend(results)
+    demos = [rec for r in results for rec in r.demos]
+    out: dict = {
+        "participants": participants,
+        "demos_per_kind": demos_per_kind,
+        "evals_per_kind": evals_per_kind,
+        "max_iterations": max_iterations,
+        "demos": {**mp.summarise(demos), "push_force_n": force_stats([r.force for r in demos])},
+        "theta_static_mean": np.mean([r.theta_static for r in results], axis=0).tolist(),
+        "theta_time_mean": np.mean([r.theta_time for r in results], axis=0).tolist(),
+        "irl_iterations_mean": np.mean([r.iterations for r in results], axis=0).tolist(),
+    }
+    for name in mp.REWARDS:
+        passes = [rec for r in results for rec in r.passes[name]]
+        out[name] = mp.summarise(passes)
+        out[name]["push_force_n"] = force_stats([rec.force for rec in passes])
+        out[name]["per_kind"] = {
+            kind: mp.summarise([rec for r in results
+                                for k, rec in zip(r.kinds, r.passes[name], strict=True)
+                                if k == kind])
+            for kind in sorted(set(results[0].kinds))
+        }  # fmt: skip
+        v = out[name]
+        log(f"moving {name}: {v['pushes']:.2f} pushes/run, min distance {v['min_dist_m']:.2f} m, "
+            f"time to goal {v['time_to_goal_s'] or float('nan'):.1f} s, reached "
+            f"{100 * v['reached']:.0f} % ({v['runs']} runs)")  # fmt: skip
+    return out
+
+
 def _min_dist(rec) -> float:
     return float(np.min(np.linalg.norm(rec.xy - rec.people_xy[0], axis=1)))
 
@@ -396,6 +450,11 @@ def targets(res: dict) -> dict[str, bool]:
             met[f"push_force_p95_le_50.{source}"] = p95 is not None and p95 <= THESIS_PUSH_MAX_N
             k, error = push[source]["theta_mean"][-1], push[source]["min_dist_error_m"]
             met[f"k_negative_within_2x.{source}"] = k_matches_real(k, error)
+    moving = res.get("moving")
+    if moving:
+        met["moving_fewer_pushes_with_time_reward"] = (
+            moving["time_reward"]["pushes"] < moving["static_reward"]["pushes"]
+        )
     return met
 
 
@@ -436,18 +495,36 @@ def main(argv: list[str] | None = None) -> dict:
             res[section] = tdnn_reading_section(min(6, budgets["participants"]), args.seed + 1)
         elif section == "reaction":
             res[section] = reaction_section(budgets["episodes"], budgets["seconds"], args.seed)
+        elif section == "moving":
+            res[section] = moving_section(
+                budgets["participants"],
+                args.seed,
+                backend,
+                **(MOVING_QUICK if args.quick else MOVING_FULL),
+            )
         else:
             res[section] = push_section(budgets["participants"], args.seed, backend)
         res["stages"][section] = {"wall_s": time.perf_counter() - t0}
+        res[section]["provenance"] = provenance()
         print(f"[{section}] done in {res['stages'][section]['wall_s']:.0f} s", flush=True)
+    name = "whole_body_quick.json" if args.quick else "whole_body.json"
+    target = args.out / name
+    if set(args.sections) != set(SECTIONS) and target.exists():
+        # a run of some sections keeps the others' last results, each with its own provenance
+        previous = json.loads(target.read_text())
+        kept = {k: previous[k] for k in SECTIONS if k not in args.sections and k in previous}
+        for section in kept.values():  # files from before per-section provenance: the run's
+            section.setdefault("provenance", previous.get("provenance"))
+        res.update(kept)
+        res["stages"].update({k: previous.get("stages", {}).get(k) for k in kept})
+        res["sections_kept_from_earlier_runs"] = sorted(kept)
     res["targets"] = targets(res)
     res["targets_met"] = sum(res["targets"].values())
     res["targets_total"] = len(res["targets"])
     res["wall_s"] = time.perf_counter() - start
     res["provenance"] = provenance()
     args.out.mkdir(parents=True, exist_ok=True)
-    name = "whole_body_quick.json" if args.quick else "whole_body.json"
-    write_json(args.out / name, res)
+    write_json(target, res)
     for key, ok in res["targets"].items():
         print(f"  {key}: {'met' if ok else 'MISSED'}")
     print(f"{res['targets_met']} of {res['targets_total']} targets met; wrote {args.out / name} "
