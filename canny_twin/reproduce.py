@@ -643,16 +643,18 @@ def stage_moving(args: argparse.Namespace, log: Progress) -> StageResult:
     participants = 13 if args.full else MOVING_QUICK_PARTICIPANTS
     res = whole_body.moving_section(participants, 0, backend, log=log, keep=kept, **budgets)
     basis = f"{'full' if args.full else 'quick'} run, {participants} simulated participants"
-    static, timed = res["static_reward"], res["time_reward"]
+    static, timed, diff = res["static_reward"], res["time_reward"], res["pushes_difference"]
     finding = Finding(
         "moving.fewer_pushes_with_time_reward",
-        "people who walk: pushes per run, static -> time-extended reward",
-        f"{static['pushes']:.2f} -> {timed['pushes']:.2f}",
+        "people who walk: pushes per run, static -> time-extended reward (paired difference, "
+        "95 % interval)",
+        f"{static['pushes']:.2f} -> {timed['pushes']:.2f} ({diff['mean']:+.2f}, "
+        f"{diff['ci95'][0]:+.2f} to {diff['ci95'][1]:+.2f})",
         "beyond the thesis (Sec. 5.5.5, 5.6)",
-        "fewer with time",
-        timed["pushes"] < static["pushes"],
+        "fewer, interval below 0",
+        whole_body.targets({"moving": res})["moving_fewer_pushes_with_time_reward"],
         basis,
-        timed["pushes"],
+        diff["mean"],
     )
     out = StageResult()
     if args.full:
@@ -669,10 +671,12 @@ def stage_moving(args: argparse.Namespace, log: Progress) -> StageResult:
     committed = REPO / "results" / "whole_body.json"
     try:
         full = json.loads(committed.read_text())["moving"]
+        d = full["pushes_difference"]
         out.rows.append((
             f"full run ({full['participants']} participants, results/whole_body.json): pushes "
-            "per run, static -> time-extended",
-            f"{full['static_reward']['pushes']:.2f} -> {full['time_reward']['pushes']:.2f}",
+            "per run, static -> time-extended (paired difference, 95 % interval)",
+            f"{full['static_reward']['pushes']:.2f} -> {full['time_reward']['pushes']:.2f} "
+            f"({d['mean']:+.2f}, {d['ci95'][0]:+.2f} to {d['ci95'][1]:+.2f})",
             "-",
         ))  # fmt: skip
     except (OSError, KeyError, ValueError) as err:

@@ -106,3 +106,22 @@ def test_the_replay_records_both_planners(tmp_path):
         write_moving_replay(tmp_path, result=result, kind="jogging")
     with pytest.raises(FileNotFoundError, match="does not exist"):
         write_moving_replay(tmp_path / "nowhere", result=result)
+
+
+def test_the_paired_difference_and_its_target():
+    from canny_twin.studies import whole_body
+
+    same = mp.paired_difference([1, 2, 0, 3], [1, 2, 0, 3])
+    assert same["mean"] == 0.0 and same["ci95"] == [0.0, 0.0]
+    fewer = mp.paired_difference([2, 3, 2, 4, 3, 2], [1, 2, 1, 2, 2, 1])
+    assert fewer["mean"] == pytest.approx(-7 / 6) and fewer["ci95"][1] < 0.0
+    noisy = mp.paired_difference([0, 3, 0, 3], [3, 0, 2, 0])  # one fewer in total: chance
+    assert noisy["ci95"][0] < 0.0 < noisy["ci95"][1]
+    assert whole_body.targets({"moving": {"pushes_difference": fewer}}) == {
+        "moving_fewer_pushes_with_time_reward": True
+    }
+    assert not whole_body.targets({"moving": {"pushes_difference": noisy}})[
+        "moving_fewer_pushes_with_time_reward"
+    ]
+    with pytest.raises(ValueError, match="paired runs"):
+        mp.paired_difference([1, 2], [1])

@@ -256,3 +256,17 @@ def summarise(passes: Sequence[PassRecord]) -> dict:
         "tipped": float(np.mean([rec.tipped for rec in passes])),
         "runs": len(passes),
     }
+
+
+def paired_difference(a: Sequence[float], b: Sequence[float], *, seed: int = 0,
+                      resamples: int = 10_000) -> dict:  # fmt: skip
+    """Mean of ``b - a`` over paired runs (the same walk and seed for both planners) with a 95 %
+    bootstrap interval (percentile, ``resamples`` draws of the pairs from ``seed``)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if a.shape != b.shape or a.ndim != 1 or len(a) == 0:
+        raise ValueError(f"paired runs need two equal 1-D sequences, got {a.shape} and {b.shape}")
+    diff = b - a
+    rng = np.random.default_rng(seed)
+    means = diff[rng.integers(0, len(diff), size=(resamples, len(diff)))].mean(axis=1)
+    lo, hi = np.percentile(means, [2.5, 97.5])
+    return {"mean": float(diff.mean()), "ci95": [float(lo), float(hi)], "pairs": len(diff)}

@@ -404,10 +404,19 @@ def moving_section(participants: int, seed: int, backend: Backend, *, demos_per_
                                 if k == kind])
             for kind in sorted(set(results[0].kinds))
         }  # fmt: skip
+        out[name]["pushes_per_run"] = [rec.pushes for rec in passes]
         v = out[name]
         log(f"moving {name}: {v['pushes']:.2f} pushes/run, min distance {v['min_dist_m']:.2f} m, "
             f"time to goal {v['time_to_goal_s'] or float('nan'):.1f} s, reached "
             f"{100 * v['reached']:.0f} % ({v['runs']} runs)")  # fmt: skip
+    # the same walks and seeds for both planners: the difference per pair, with its interval
+    out["pushes_difference"] = mp.paired_difference(
+        out["static_reward"]["pushes_per_run"], out["time_reward"]["pushes_per_run"], seed=seed
+    )
+    d = out["pushes_difference"]
+    lo, hi = d["ci95"]
+    log(f"moving: pushes per run, time-extended minus static {d['mean']:+.2f} "
+        f"(95 % interval {lo:+.2f} to {hi:+.2f}, {d['pairs']} pairs)")  # fmt: skip
     return out
 
 
@@ -452,9 +461,8 @@ def targets(res: dict) -> dict[str, bool]:
             met[f"k_negative_within_2x.{source}"] = k_matches_real(k, error)
     moving = res.get("moving")
     if moving:
-        met["moving_fewer_pushes_with_time_reward"] = (
-            moving["time_reward"]["pushes"] < moving["static_reward"]["pushes"]
-        )
+        # fewer by more than chance: the paired difference's 95 % interval lies below zero
+        met["moving_fewer_pushes_with_time_reward"] = moving["pushes_difference"]["ci95"][1] < 0.0
     return met
 
 
