@@ -28,6 +28,14 @@ force instead, torques J^T F with F rising over :data:`PUSH_RISE_S` to the parti
 strength (15-35 N, within the thesis' pushes of 0-50 N, Sec. 3.5.1), and the hand rides along
 with a shell that slides past. The contact forces this gives are reported beside the thesis'
 by ``benchmarks/whole_body.py --sections push`` (``push_force_n``).
+
+**Walkers** (issue 17 item 4; a scene built with ``HallwayLayout(moving=True)``, a
+:class:`~canny_twin.scenes.walkers.Walk` per person): the body is a mocap body moved along the
+walk at the walker's pace (the lane rule of :func:`~canny_twin.scenes.walkers.lane_step`: slow
+down and step aside for a robot in the way). A walker expects the robot's closest approach
+within :data:`WALK_CONCERN_S` from both velocities (:func:`closest_approach`), intervenes on it
+with the same hysteresis, pushes the robot out of their lane to the side it is on, and keeps
+pace with it while the hand presses.
 """
 
 from __future__ import annotations
@@ -567,7 +575,8 @@ class Person:
         self._write_mocap(data)
 
     def _step_walk(self, data: mujoco.MjData, robot_xy: np.ndarray, dt: float) -> None:
-        """Walk on for ``dt`` (waiting for a robot in the lane ahead, walkers.lane_speed)."""
+        """Walk on for ``dt`` (slowing and stepping aside for a robot in the lane ahead,
+        :func:`~canny_twin.scenes.walkers.lane_step`; keeping pace with a robot they press on)."""
         walk = self._walk
         if walk is None:
             return
@@ -595,7 +604,8 @@ class Person:
 
     def predicted(self, robot_xy: np.ndarray) -> float:
         """The person's predicted passing distance of the robot (see the module docstring); a
-        walker, whose own course is not the robot's, judges the distance as it is."""
+        walker, whose own course is not the robot's, expects the closest approach within
+        :data:`WALK_CONCERN_S` if both keep their velocities (:func:`closest_approach`)."""
         if self._walk is not None:
             walking = self._walk.velocity if self.walked_m < self._walk.length_m else np.zeros(2)
             return closest_approach(np.asarray(robot_xy, float) - self.xy,
