@@ -12,9 +12,11 @@ from gymnasium import spaces
 
 from canny_twin.checks import require_real
 from canny_twin.envs.base import DEFAULT_SIZE, CannyEnv
+from canny_twin.envs.reaction import ContactReaction
 from canny_twin.robot import constants as C
 from canny_twin.robot.floors import Floor
 from canny_twin.robot.kinematics import world_to_body
+from canny_twin.robot.perception import ContactPerception
 from canny_twin.robot.sensors import SensorNoise
 from canny_twin.robot.twin import CannyTwin
 from canny_twin.scenes import hallway, walkers
@@ -95,8 +97,9 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
     seed, :func:`canny_twin.scenes.walkers.sample_walk`).
 
     ## Episode End
-    Terminated when the robot is within ``goal_tolerance`` of the goal (``info["is_success"]``)
-    or when it tips over (``info["tipped"]``, the base class). Truncated by the
+    Terminated when the robot is within ``goal_tolerance`` of the goal (``info["is_success"]``),
+    when it tips over (``info["tipped"]``, the base class) or, with ``reaction``, when it stops
+    at a classified collision. Truncated by the
     ``TimeLimit`` of the registration (``max_episode_steps=2000``: 40 s at 50 Hz, more than
     twice the 16 s the study's 0.4 m/s needs).
 
@@ -109,6 +112,12 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
       per person and episode): the people walk the hallway and push a robot that comes closer
       than they like (issue 17 item 4); the observation then also holds their velocities.
     - ``obstacle``: the narrowed corridor of Fig. 5.13 (bottom); one person only.
+    - ``reaction``: the reaction policy of ``CannyCollision-v0``
+      (:class:`~canny_twin.envs.reaction.ContactReaction`, issue 17 item 2) between the action and
+      the robot: on the TDNN's estimate, comply from an event's onset, yield to a classified push,
+      stop at a classified collision (the episode ends), hand a lean or nothing back to the
+      action; it replaces the study's own v_c = k F. ``info`` then also holds
+      ``reaction_mode``, ``contact_type`` and ``collision_mark``.
     - ``floor``: floor preset or :class:`Floor`; ``noise``: sensor noise model.
     - ``force_source``: ``"ft"`` (filtered F/T reading), ``"contact"`` (ground truth) or a filter
       with ``update(ft, imu) -> (wrench, p)`` (:mod:`canny_twin.scenes.navigation`).
@@ -131,6 +140,7 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         n_people: int = 1,
         obstacle: bool = False,
         walk: str | None = None,
+        reaction: bool = False,
         floor: str | Floor = "vinyl",
         noise: SensorNoise | None = None,
         force_source: ForceSource = "ft",
@@ -158,6 +168,13 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
                    "push_weight": push_weight, "goal_reward": goal_reward}  # fmt: skip
         for name, value in weights.items():
             require_real(owner, name, value, low=-math.inf)
+        if not isinstance(reaction, bool):
+            raise TypeError(f"CannyPushEnv: reaction must be True or False, got {reaction!r}")
+        # the reaction yields to a push itself (v = k F on the TDNN's estimate, the perception its
+        # classifier was trained on): the study's own v_c = k F is then off
+        self.reaction = ContactReaction(gain=force_gain) if reaction else None
+        self.perception = ContactPerception("tdnn") if reaction else None
+        self._event = None
         if walk is not None and walk not in (*walkers.WALK_KINDS, "mixed"):
             raise ValueError(f"walk must be None, 'mixed' or one of {walkers.WALK_KINDS}, got "
                              f"{walk!r}")  # fmt: skip
@@ -203,12 +220,20 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         """The people act, then one 50 Hz step of v_n (the action) + v_c = k F (Eq. 5.6-5.7)."""
         self.scene.people_act()
         pose = self.twin.base_pose()
-        v_c = self.feedback.velocity(self.feedback.force(self.twin, self._hand))
-        executed = command.copy()
-        executed[:2] += world_to_body(v_c, pose[2])
+        if self.reaction is not None:
+            executed = self.reaction.command(command, yaw=float(pose[2]))
+        else:
+            v_c = self.feedback.velocity(self.feedback.force(self.twin, self._hand))
+            executed = command.copy()
+            executed[:2] += world_to_body(v_c, pose[2])
         self.twin.step(executed)
         self._hand = self.scene.observe()
         self._reading = self.twin.read()  # the step's outcome, read by obs, reward, end, info
+        if self.reaction is not None:
+            origin, rotation = self.twin.sensor_frame()
+            self._event = self.reaction.observe(self.perception.read(self._reading),
+                                                self._reading, self.twin.base_twist(), rotation,
+                                                origin)  # fmt: skip
         xy = self.twin.base_pose()[:2]
         self._prev_dist, self._dist = self._dist, float(np.linalg.norm(self._goal - xy))
         people = self.scene.people_xy
@@ -251,7 +276,8 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         return sum(terms.values()), terms
 
     def _terminated(self) -> bool:
-        return self._dist <= self.goal_tolerance
+        stopped = self.reaction is not None and self.reaction.stopped  # a classified collision
+        return self._dist <= self.goal_tolerance or stopped
 
     def _get_info(self) -> dict[str, Any]:
         return {
@@ -262,6 +288,15 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
             "pushes": sum(p.pushes for p in self.scene.people),
             "discomfort": [p.event.discomfort_m for p in self.scene.people],
             "is_success": self._dist <= self.goal_tolerance,
+            **(self._reaction_info() if self.reaction is not None else {}),
+        }
+
+    def _reaction_info(self) -> dict[str, Any]:
+        marks = [m for m in self.reaction.marks if np.isfinite(m).all()]
+        return {
+            "reaction_mode": self.reaction.mode,
+            "contact_type": self._event.kind if self._event is not None else "",
+            "collision_mark": marks[-1].copy() if marks else np.zeros(3),
         }
 
     def reset_model(self) -> np.ndarray:
@@ -278,6 +313,10 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
             ]  # fmt: skip
         self.scene.reset(start, yaw=ROBOT_YAW, walks=walks)
         self.feedback.reset(self.twin)
+        if self.reaction is not None:
+            self.perception.reset()
+            self.reaction.reset()
+            self._event = None
         self._hand = np.zeros(3)
         self._dist = self._prev_dist = float(np.linalg.norm(self._goal - start))
         self._min_dist = float(np.linalg.norm(self.scene.people_xy - start, axis=1).min())

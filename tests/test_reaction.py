@@ -98,3 +98,24 @@ def test_bad_reaction_arguments_are_refused() -> None:
         gym.make("CannyCollision-v0", reaction="yes")
     with pytest.raises(ValueError, match="needs perception='tdnn'"):
         gym.make("CannyCollision-v0", reaction=True, perception="raw")
+
+
+def test_the_push_env_s_reaction_yields_to_a_person_and_never_stops() -> None:
+    # CannyPush-v0 with the reaction: the robot drives past the study's standing person; their
+    # hand presses are classified as pushes (the network never saw a hand, only the force stick)
+    # and no press is taken for a collision that would stop the robot in front of them
+    env = gym.make("CannyPush-v0", reaction=True, participant=0)
+    env.reset(seed=0)
+    kinds, modes = [], set()
+    for _ in range(800):
+        _, _, terminated, truncated, info = env.step(np.array([0.4, 0.0, 0.0], np.float32))
+        kinds += [info["contact_type"]] if info["contact_type"] else []
+        modes.add(info["reaction_mode"])
+        assert not (terminated and not info["is_success"])
+        if terminated or truncated:
+            break
+    assert info["pushes"] >= 1 and "push" in kinds and "collision" not in kinds
+    assert "comply" in modes and "stopped" not in modes
+    with pytest.raises(TypeError, match="reaction must be True or False"):
+        gym.make("CannyPush-v0", reaction=1)
+    env.close()

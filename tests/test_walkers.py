@@ -122,6 +122,9 @@ def test_the_push_env_s_walk_argument():
     env.close()
     with pytest.raises(ValueError, match="walk must be"):
         gym.make("CannyPush-v0", walk="jogging")
+    from gymnasium.utils.env_checker import check_env
+
+    check_env(gym.make("CannyPush-v0", walk="mixed").unwrapped, skip_render_check=True)
     default = gym.make("CannyPush-v0")
     assert default.observation_space.shape == (23,)  # the study's static default unchanged
     default.close()
