@@ -223,15 +223,7 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
             "p_push": self._percept.p_push,
             "perceived_impact_point": perceived_point,
             "perceived_impact_valid": has_impact,
-            **(self._reaction_info() if self.reaction is not None else {}),
-        }
-
-    def _reaction_info(self) -> dict[str, Any]:
-        marks = [m for m in self.reaction.marks if np.isfinite(m).all()]
-        return {
-            "reaction_mode": self.reaction.mode,
-            "contact_type": self._event.kind if self._event is not None else "",
-            "collision_mark": marks[-1].copy() if marks else np.zeros(3),
+            **(self.reaction.info(self._event) if self.reaction is not None else {}),
         }
 
     def _get_reset_info(self) -> dict[str, Any]:

@@ -288,15 +288,7 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
             "pushes": sum(p.pushes for p in self.scene.people),
             "discomfort": [p.event.discomfort_m for p in self.scene.people],
             "is_success": self._dist <= self.goal_tolerance,
-            **(self._reaction_info() if self.reaction is not None else {}),
-        }
-
-    def _reaction_info(self) -> dict[str, Any]:
-        marks = [m for m in self.reaction.marks if np.isfinite(m).all()]
-        return {
-            "reaction_mode": self.reaction.mode,
-            "contact_type": self._event.kind if self._event is not None else "",
-            "collision_mark": marks[-1].copy() if marks else np.zeros(3),
+            **(self.reaction.info(self._event) if self.reaction is not None else {}),
         }
 
     def reset_model(self) -> np.ndarray:

@@ -79,6 +79,17 @@ class ContactReaction:
         """World impact points of the classified collisions (the map marks)."""
         return [e.impact_point for e in self.events if e.kind == "collision"]
 
+    def info(self, event: ReactionEvent | None) -> dict:
+        """An environment's ``info`` entries: the mode, the class of ``event`` (the one
+        classified at this step, "" if none) and the last collision's map mark (zeros if none:
+        Gymnasium's determinism check compares infos without NaN)."""
+        marks = [m for m in self.marks if np.isfinite(m).all()]
+        return {
+            "reaction_mode": self.mode,
+            "contact_type": event.kind if event is not None else "",
+            "collision_mark": marks[-1].copy() if marks else np.zeros(3),
+        }
+
     @property
     def stopped(self) -> bool:
         return self.mode == "stopped"

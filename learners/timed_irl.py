@@ -97,11 +97,16 @@ class _Scene:
 
     def state(self, cell: Sequence[int]) -> int:
         """State of a full-grid cell; ValueError where it is not free."""
-        c = np.asarray(cell) - self.crop.offset
-        shape = self.index.shape
-        if not (0 <= c[0] < shape[0] and 0 <= c[1] < shape[1]) or self.index[c[0], c[1]] < 0:
-            raise ValueError(f"cell {tuple(int(x) for x in cell)} is not a free cell")
-        return int(self.index[c[0], c[1]])
+        return _state(self.crop, self.index, cell)
+
+
+def _state(crop: _Crop, index: np.ndarray, cell: Sequence[int]) -> int:
+    """State of a full-grid cell in the crop's state index; ValueError where it is not free."""
+    c = np.asarray(cell) - crop.offset
+    shape = index.shape
+    if not (0 <= c[0] < shape[0] and 0 <= c[1] < shape[1]) or index[c[0], c[1]] < 0:
+        raise ValueError(f"cell {tuple(int(x) for x in cell)} is not a free cell")
+    return int(index[c[0], c[1]])
 
 
 def _scene(free: np.ndarray, start: Cell, goal: Cell, people: np.ndarray) -> _Scene:
@@ -119,8 +124,7 @@ def _scene(free: np.ndarray, start: Cell, goal: Cell, people: np.ndarray) -> _Sc
     succ = np.full((n, len(ACTIONS)), n, dtype=np.int64)
     succ[inside] = index[nxt[inside][:, 0], nxt[inside][:, 1]]
     succ[succ < 0] = n
-    proto = _Scene(crop, cells, index, succ, 0, 0, np.zeros((1, 0, n)), np.zeros(n))
-    start_s, goal_s = proto.state(start), proto.state(goal)
+    start_s, goal_s = _state(crop, index, start), _state(crop, index, goal)
     nominal = grid_mdp.nominal_path_cells(
         free=crop.free, start=crop.cell(start), goal=crop.cell(goal)
     )
@@ -210,8 +214,12 @@ def _evaluate(theta: np.ndarray, scene: _Scene, states: np.ndarray, actions: np.
     ll = float(np.log(pa[pa > 0]).sum())  # as the static learner: skip p = 0
     grad[0] += STEP_LENGTHS[actions].sum()
     grad[4] += len(states)
-    for t, s in zip(steps, states, strict=True):
-        grad[1:4] += _derivs(theta, sol, t)[:, s]
+    # the demonstration's state-reward derivatives, at its own states only
+    gauss, d2 = sol.gauss[steps, :, states], scene.dist2[steps, :, states]  # (L, P)
+    w = theta[2]
+    grad[1] += gauss.sum()
+    grad[2] += theta[1] * (gauss * d2).sum() / w**3 if w > 0 else 0.0
+    grad[3] += mi.DEVIATION_SCALE * scene.nominal_dist2[states].sum()
     visit = np.zeros(n)
     visit[scene.start] = 1.0
     for t in range(scene.horizon):

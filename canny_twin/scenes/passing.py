@@ -257,19 +257,25 @@ def _line_cells(a: np.ndarray, b: np.ndarray) -> list[tuple[int, int]]:
     return out
 
 
+def _free_cells(xy: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """The cells (N, 2) holding world positions (N, 2), each moved to the nearest free cell
+    where it is not free (off the grid: clipped to it first)."""
+    from scipy import ndimage
+
+    cells = hallway.world_to_cell(xy)
+    cells[:, 0] = np.clip(cells[:, 0], 0, free.shape[0] - 1)
+    cells[:, 1] = np.clip(cells[:, 1], 0, free.shape[1] - 1)
+    _, (ni, nj) = ndimage.distance_transform_edt(~free, return_indices=True)
+    return np.stack([ni[cells[:, 0], cells[:, 1]], nj[cells[:, 0], cells[:, 1]]], axis=1)
+
+
 def to_grid_path(
     xy: np.ndarray, *, free: np.ndarray, start: hallway.Cell, goal: hallway.Cell
 ) -> np.ndarray:
     """An 8-connected cell path (L, 2) from ``start`` to ``goal`` through the cells a recorded
     trajectory visits: positions outside the free cells move to the nearest free cell, cell
     jumps are filled with 8-connected steps, loops are cut, and the goal ends the path."""
-    from scipy import ndimage
-
-    cells = hallway.world_to_cell(np.asarray(xy, float))
-    cells[:, 0] = np.clip(cells[:, 0], 0, free.shape[0] - 1)
-    cells[:, 1] = np.clip(cells[:, 1], 0, free.shape[1] - 1)
-    _, (ni, nj) = ndimage.distance_transform_edt(~free, return_indices=True)
-    cells = np.stack([ni[cells[:, 0], cells[:, 1]], nj[cells[:, 0], cells[:, 1]]], axis=1)
+    cells = _free_cells(np.asarray(xy, float), free)
     path: list[tuple[int, int]] = [tuple(start)]
     for c in [*map(tuple, cells), tuple(goal)]:
         if c != path[-1]:
@@ -313,17 +319,11 @@ def to_timed_grid_path(
     faster than that (a push), the path follows a step behind and catches up when it slows; after
     the recording it walks on to ``goal``. Positions outside the free cells move to the nearest
     free cell."""
-    from scipy import ndimage
-
     xy = np.asarray(xy, float)
     times = (np.arange(len(xy)) + 1) * record_dt
     steps = np.arange(1, int(times[-1] / step_s) + 1) * step_s
     at = np.stack([np.interp(steps, times, xy[:, 0]), np.interp(steps, times, xy[:, 1])], axis=1)
-    cells = hallway.world_to_cell(at)
-    cells[:, 0] = np.clip(cells[:, 0], 0, free.shape[0] - 1)
-    cells[:, 1] = np.clip(cells[:, 1], 0, free.shape[1] - 1)
-    _, (ni, nj) = ndimage.distance_transform_edt(~free, return_indices=True)
-    cells = np.stack([ni[cells[:, 0], cells[:, 1]], nj[cells[:, 0], cells[:, 1]]], axis=1)
+    cells = _free_cells(at, free)
     path = [np.array(start)]
     goal_a = np.array(goal)
     for c in [*cells, *([goal_a] * (free.shape[0] + free.shape[1]))]:

@@ -89,11 +89,6 @@ class Walk:
         s = min(max(float(walked_m), 0.0), self.length_m)
         return np.asarray(self.start_xy, float) + s * self.direction
 
-    def unhindered(self, t: float) -> np.ndarray:
-        """Where the walker would be at time ``t`` if nothing stopped them (the prediction a
-        robot makes from a walker's position and velocity)."""
-        return self.position(self.speed * max(float(t) - self.start_s, 0.0))
-
 
 def lane_step(
     walk: Walk,
