@@ -592,16 +592,17 @@ def stage_push(args: argparse.Namespace, log: Progress) -> StageResult:
             p95,
         )
     )
-    k = twin["k_mean"]
+    k = twin["k_combined"]
     out.findings.append(
         Finding(
             "push.k_negative_within_2x",
-            "learned path-deviation weight k after cycle 2, mean over the participants",
-            f"{k:.2f}",
+            "learned path-deviation weight k: one IRL on every participant's cycle 2, as the "
+            "real figure is on every participant's passing_2",
+            f"{k:.2f} (per participant: mean {twin['k_mean']:.2f}, median {twin['k_median']:.2f})",
             f"{social_navigation.REAL_K:.2f} (real study, passing_2)",
             "< 0, within 2x, distance target met",
             social_navigation.k_matches_real(k, err),
-            basis + "; the full run misses it too (k about 0: README, issue 17)",
+            basis,
             k,
         )
     )

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from canny_twin.data import passing_demos as pdm
 from canny_twin.learners import grid_mdp
 from canny_twin.learners import maxent_irl as mi
 from canny_twin.scenes import hallway, passing
@@ -50,6 +51,36 @@ def test_grid_path_fills_jumps_and_leaves_walls() -> None:
     cells = passing.to_grid_path(xy, free=free, start=(85, 26), goal=(22, 26))
     assert np.abs(np.diff(cells, axis=0)).max() == 1
     assert free[cells[:, 0], cells[:, 1]].all()
+
+
+def _corners(cells: np.ndarray) -> int:
+    """How many cells of a path a diagonal step between its neighbours would skip."""
+    return int((np.abs(cells[2:] - cells[:-2]).max(axis=1) <= 1).sum())
+
+
+def test_grid_demonstration_takes_diagonal_steps_like_the_real_data(pushed) -> None:
+    """A pushed pass in the real demonstrations' form: the real paths (shared/data) have at
+    most 3 corners that one diagonal step spans and fewer than 2 steps beyond their forward
+    cells on average; the staircase of axis steps a sampled trajectory crosses does not."""
+    real = pdm.load_passing_demos(None)
+    paths = [d.grid_path for c in ("passing_1", "passing_2") for d in real.cycle(c)]
+    extra = [len(p) - 1 - abs(int(p[-1][0] - p[0][0])) for p in paths]
+    assert max(_corners(p) for p in paths) <= 3 and np.mean(extra) < 2.0
+    scene, rec = pushed
+    start = hallway.CYCLE1_START_CELLS[1]
+    cells = passing.to_grid_path(rec.xy, free=scene.free, start=start, goal=scene.layout.goal_cell)
+    assert rec.xy[:, 1].max() - rec.xy[:, 1].min() > 0.5  # it drove at an angle to the grid
+    assert _corners(cells) == 0
+    # sideways steps only where the hand moved it faster sideways than forward, as in the real
+    # paths (a staircase would add one per lateral cell: about 30 here)
+    assert len(cells) - 1 - abs(start[0] - scene.layout.goal_cell[0]) <= max(extra)
+
+
+def test_cut_corners_replaces_axis_corners_by_diagonals() -> None:
+    stair = [(5, 0), (4, 0), (4, 1), (3, 1), (2, 1), (2, 2), (1, 2)]
+    assert passing.cut_corners(stair) == [(5, 0), (4, 1), (3, 1), (2, 2), (1, 2)]
+    straight = [(3, 0), (2, 0), (1, 0)]
+    assert passing.cut_corners(straight) == straight
 
 
 def test_hallway_grid_matches_the_study_costmap_band() -> None:

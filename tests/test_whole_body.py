@@ -97,12 +97,14 @@ def test_targets_mark_what_the_sections_measured() -> None:
             "ft": {
                 "min_dist_error_m": 0.08,
                 "push_force_n": {"p95": 53.0},
-                "theta_mean": [0, 0, 0, 0.0],
+                "theta_mean": [0, 0, 0, -1.2],  # the per-participant mean is not the target
+                "theta_combined": [0, 0, 0, 0.0],
             },
             "tdnn": {
                 "min_dist_error_m": 0.1,
                 "push_force_n": {"p95": 40.0},
-                "theta_mean": [0, 0, 0, -1.2],
+                "theta_mean": [0, 0, 0, 0.0],
+                "theta_combined": [0, 0, 0, -1.2],
             },
         },
     }

@@ -274,7 +274,8 @@ def to_grid_path(
 ) -> np.ndarray:
     """An 8-connected cell path (L, 2) from ``start`` to ``goal`` through the cells a recorded
     trajectory visits: positions outside the free cells move to the nearest free cell, cell
-    jumps are filled with 8-connected steps, loops are cut, and the goal ends the path."""
+    jumps are filled with 8-connected steps, loops are cut, corners are cut (:func:`cut_corners`)
+    and the goal ends the path."""
     cells = _free_cells(np.asarray(xy, float), free)
     path: list[tuple[int, int]] = [tuple(start)]
     for c in [*map(tuple, cells), tuple(goal)]:
@@ -291,7 +292,29 @@ def to_grid_path(
         seen[c] = len(out)
         out.append(c)
     goal_at = out.index(tuple(goal))
-    return np.array(out[: goal_at + 1], dtype=np.int64)
+    return np.array(cut_corners(out[: goal_at + 1]), dtype=np.int64)
+
+
+def cut_corners(path: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    """The path with every corner of two axis steps that one diagonal step spans replaced by
+    that diagonal step (pure).
+
+    Why: a robot driving at an angle to the grid crosses its cells in a staircase of axis steps
+    (0.4 m/s forward and up to 0.2 m/s sideways: one lateral for every two forward cells), so
+    every lateral cell adds a state and every corner adds 2 - sqrt(2) cells of length. The real
+    study's demonstrations have almost none of that: at most 3 such corners in a path (16 in
+    52 paths) and on average fewer than 2 steps more than their forward cells
+    (``tests/test_interaction.py`` checks both on ``shared/data/passing-demos``). Left in,
+    the staircase is a demonstration that lingers off the nominal path longer than the same
+    drive does in the real data, and the IRL's k, which weighs the states off it, is held at
+    its clamp at 0."""
+    out: list[tuple[int, int]] = []
+    for c in path:
+        if len(out) >= 2 and max(abs(c[0] - out[-2][0]), abs(c[1] - out[-2][1])) <= 1:
+            out[-1] = c  # out[-2] -> c is one diagonal (or axis) step: the corner goes
+        else:
+            out.append(c)
+    return out
 
 
 def grid_to_world_path(cells: np.ndarray) -> np.ndarray:

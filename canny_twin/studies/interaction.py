@@ -113,6 +113,15 @@ def _irl(
     return mi.maxent_irl(free=free, demos=grid, config=config, resolution=hallway.GRID_RESOLUTION)
 
 
+def combined_irl(free: np.ndarray, results: Sequence[ParticipantResult], people: np.ndarray,
+                 max_iterations: int = 500) -> mi.IRLResult:  # fmt: skip
+    """One IRL from the published start on every participant's cycle-2 demonstrations: the
+    real study's passing_2 figure (k = -0.87) is this fit on all of its participants' demos
+    (the combined model of Fig. 5.12), so the twin's like-for-like k is this one's."""
+    demos = [d for r in results for d in r.demos2]
+    return _irl(free, demos, people, mi.PUBLISHED_INIT, max_iterations)
+
+
 def most_likely_path(policy: np.ndarray, *, start: hallway.Cell, goal: hallway.Cell) -> np.ndarray:
     """The policy's mode from ``start``: always the most probable action (first on ties), never
     a cell twice; shape (L, 2)."""

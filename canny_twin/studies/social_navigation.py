@@ -315,8 +315,7 @@ def run_twin(
     props = _twin_path_props(results, lay)
     # the combined model of Fig. 5.12: one IRL run on the cycle-2 demonstrations of everyone
     t_comb = time.perf_counter()
-    combined = social._irl(scene.free, [d for r in results for d in r.demos2],
-                      np.array(lay.people_cells), mi.PUBLISHED_INIT, 500)  # fmt: skip
+    combined = social.combined_irl(scene.free, results, np.array(lay.people_cells))
     combined_s = time.perf_counter() - t_comb
     section = _twin_section(results, props, combined, combined_s, t0)
     section["plot"] = str(_plot_twin(out=out, theta=combined.theta).name)
@@ -394,8 +393,11 @@ def _twin_section(results: list, props: dict, combined, combined_s: float, t0: f
         # the people's hands on the shell (thesis Sec. 3.5.1: pushes of 0-50 N), both cycles
         "push_force_n": force_stats([rec.force for r in results for rec in r.cycle1 + r.cycle2]),
         "tipped": float(np.mean([rec.tipped for r in results for rec in r.cycle1 + r.cycle2])),
-        # the path-deviation weight k after cycle 2, mean over the participants (real: -0.87)
+        # the path-deviation weight k after cycle 2 (real: -0.87, one IRL on everyone's
+        # passing_2): of the same fit on everyone's cycle 2, and each participant's own
+        "k_combined": float(combined.theta[-1]),
         "k_mean": float(np.mean([r.theta2[-1] for r in results])),
+        "k_median": float(np.median([r.theta2[-1] for r in results])),
         "reached": {
             "cycle1": float(np.mean([rec.reached for r in results for rec in r.cycle1])),
             "cycle2": float(np.mean([rec.reached for r in results for rec in r.cycle2])),
@@ -453,6 +455,14 @@ def _print_twin(section: dict) -> None:
     print(
         f"pushes per run: cycle 1 {section['pushes']['cycle1']:.2f}, "
         f"cycle 2 {section['pushes']['cycle2']:.2f}; IRL iterations {section['irl_iterations']}"
+    )
+    th = section["combined"]["theta"]
+    met = "met" if k_matches_real(section["k_combined"], section["min_dist_error_m"]) else "missed"
+    print(
+        f"path-deviation weight k: {section['k_combined']:.2f} from everyone's cycle 2 "
+        f"(real passing_2: {REAL_K:.2f}; target within 2x: {met}); per participant mean "
+        f"{section['k_mean']:.2f}, median {section['k_median']:.2f}; combined (c, A, w, k) "
+        f"({', '.join(f'{x:.2f}' for x in th)}), real {mi.PUBLISHED_PASSING_2}"
     )
     for key, summ in section["paths"].items():
         print(

@@ -331,7 +331,9 @@ def table4_1_section(
 
 def push_section(participants: int, seed: int, backend: Backend, log=print) -> dict:
     """The chapter 5 twin study per force source, the same participants and seeds."""
+    from canny_twin.scenes import hallway, passing
     from canny_twin.scenes import people as people_model
+    from canny_twin.studies.interaction import combined_irl
     from canny_twin.studies.social_navigation import twin_participant
 
     population = people_model.study_population()[:participants]
@@ -344,6 +346,8 @@ def push_section(participants: int, seed: int, backend: Backend, log=print) -> d
         errors = [r.learned_min_dist - r.participant.preferred_distance_m for r in results]
         passes = [rec for r in results for rec in r.cycle1 + r.cycle2]
         thetas = np.array([r.theta2 for r in results], dtype=float)
+        scene = passing.HallwayScene(hallway.layout(), [population[0]])
+        combined = combined_irl(scene.free, results, np.array(scene.layout.people_cells))
         out[source] = {
             "min_dist_error_m": float(np.mean(np.abs(errors))),
             "min_dist_bias_m": float(np.mean(errors)),
@@ -354,6 +358,8 @@ def push_section(participants: int, seed: int, backend: Backend, log=print) -> d
             "min_dist_m": float(np.mean([_min_dist(rec) for rec in passes])),
             "push_force_n": force_stats([rec.force for rec in passes]),
             "theta_mean": thetas.mean(axis=0).tolist(),
+            # the real figure's fit: one IRL on everyone's cycle 2 (the target's k)
+            "theta_combined": [float(x) for x in combined.theta],
             "wall_s": time.perf_counter() - t0,
         }
         v = out[source]
@@ -361,7 +367,8 @@ def push_section(participants: int, seed: int, backend: Backend, log=print) -> d
             f"push {source:4s}: learned distance error {v['min_dist_error_m']:.3f} m, "
             f"{v['pushes_per_run']:.2f} pushes/run, reached {100 * v['reached']:.0f} %, tipped "
             f"{100 * v['tipped']:.0f} %, hand force "
-            f"p95 {v['push_force_n']['p95']:.1f} N, k {v['theta_mean'][-1]:.2f}  "
+            f"p95 {v['push_force_n']['p95']:.1f} N, k {v['theta_combined'][-1]:.2f} "
+            f"(per-participant mean {v['theta_mean'][-1]:.2f})  "
             f"({v['wall_s']:.0f} s)"
         )
     return out
@@ -457,7 +464,7 @@ def targets(res: dict) -> dict[str, bool]:
         for source in FORCE_SOURCES:
             p95 = push[source]["push_force_n"]["p95"]
             met[f"push_force_p95_le_50.{source}"] = p95 is not None and p95 <= THESIS_PUSH_MAX_N
-            k, error = push[source]["theta_mean"][-1], push[source]["min_dist_error_m"]
+            k, error = push[source]["theta_combined"][-1], push[source]["min_dist_error_m"]
             met[f"k_negative_within_2x.{source}"] = k_matches_real(k, error)
     moving = res.get("moving")
     if moving:
