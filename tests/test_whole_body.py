@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from canny_twin.data.collision_data import CollisionConfig, drive_room
+from canny_twin.robot import constants as C
 from canny_twin.scenes.navigation import ForceFeedback
 from canny_twin.scenes.rooms import generate_room
 from canny_twin.studies import whole_body as wb
@@ -133,3 +134,25 @@ def test_reaction_rates_count_stops_after_a_touch_and_false_stops_before_one() -
     free_s = (100 + 200 + 51 + 500) * 0.02  # driving before any touch
     assert r["false_stops_per_h"] == pytest.approx(3600.0 / free_s)
     assert r["stop_delay_ms"] == pytest.approx(800.0) and r["mark_error_m"] == pytest.approx(0.1)
+
+
+def test_steady_press_reading_feeds_the_press_wrench() -> None:
+    """An estimator that returns its reading reads every steady press at its force; the
+    wrench fed is a press at the face's inward normal (torque r x F at the sensor)."""
+    seen = []
+
+    class Identity:
+        def reset(self) -> None:
+            pass
+
+        def update(self, ft, imu):
+            seen.append(np.array(ft))
+            return np.array(ft), 1.0
+
+    res = wb.steady_press_reading(Identity())
+    assert res["min"] == pytest.approx(1.0) and res["max"] == pytest.approx(1.0)
+    assert len(res["1.05m_25N"]) == len(C.SHELL_FACE_ANGLES)
+    f, tau = seen[-1][:3], seen[-1][3:]
+    assert np.linalg.norm(f) == pytest.approx(wb.STEADY_FORCES_N[-1])
+    lever = wb.STEADY_HEIGHTS_M[-1] - C.SENSOR_HEIGHT  # horizontal push: |tau_xy| = |F| h
+    assert np.linalg.norm(tau[:2]) == pytest.approx(np.linalg.norm(f) * lever, rel=1e-9)

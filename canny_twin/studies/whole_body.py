@@ -26,7 +26,8 @@ estimate by default (``raw``: the tared reading the thesis' chapter 4 thresholds
 * ``reaction``: ``CannyCollision-v0``'s reaction policy (``reaction=True``) on the four motion
   types in the test rooms: collisions stopped after a touch, false stops, delay, map marks;
 * ``tdnn_reading``: the TDNN's estimate of the simulated hands' presses against their true
-  force, while the robot drives and yields and on a standing robot;
+  force, while the robot drives and yields and on a standing robot; and of steady presses
+  normal to each face fed as their ideal reading (:func:`steady_press_reading`);
 * ``moving``: people who walk the hallway (oncoming, crossing, overtaking) and push; per
   participant the static reward and the time-extended one learned from the same pushed runs,
   then both planners on fresh walks (:mod:`canny_twin.studies.moving_people`): pushes per run,
@@ -120,6 +121,42 @@ def false_alarm_section(episodes: int, seconds: float, seed: int, log=print) -> 
 # --- how the TDNN reads a simulated hand ---------------------------------------------------------
 
 
+#: The steady presses of :func:`steady_press_reading`: heights above the floor (the stick's
+#: 0.4-1.2 m range and the hands' HAND_Z), forces (the stick's range and a hand's), N.
+STEADY_HEIGHTS_M = (0.5, 0.8, 1.05)
+STEADY_FORCES_N = (8.0, 25.0)
+STEADY_SAMPLES = 30  # three times the window (n = 10): the estimate has settled
+
+
+def steady_press_reading(runtime=None) -> dict:
+    """The TDNN's planar |estimate| / |force| for a steady press along the inward normal of each
+    shell face, at each of :data:`STEADY_HEIGHTS_M` and :data:`STEADY_FORCES_N`, fed as the ideal
+    reading of it (the wrench at the sensor, IMU at rest): what the network makes of a press
+    held still, free of the scene's dynamics. Keys ``"<height>m_<force>N"`` -> six ratios (one
+    per face, :data:`~canny_twin.robot.constants.SHELL_FACE_ANGLES`), ``min``, ``max``."""
+    from canny_twin.robot.perception import TDNNRuntime
+
+    runtime = runtime or TDNNRuntime.shipped()
+    imu = np.array([0.0, 0.0, C.GRAVITY, 0.0, 0.0, 0.0])
+    out: dict = {}
+    for height in STEADY_HEIGHTS_M:
+        for force in STEADY_FORCES_N:
+            row = []
+            for face in C.SHELL_FACE_ANGLES:
+                normal = np.array([np.cos(face), np.sin(face), 0.0])
+                point = C.SHELL_INRADIUS * normal + np.array([0.0, 0.0, height - C.SENSOR_HEIGHT])
+                f = -force * normal
+                ft = np.concatenate([f, np.cross(point, f)])
+                runtime.reset()
+                for _ in range(STEADY_SAMPLES):
+                    wrench, _ = runtime.update(ft, imu)
+                row.append(float(np.linalg.norm(wrench[:2]) / force))
+            out[f"{height:g}m_{force:g}N"] = row
+    ratios = [r for v in out.values() for r in v]
+    out.update({"min": min(ratios), "max": max(ratios)})
+    return out
+
+
 def tdnn_reading_section(participants: int = 6, seed: int = 1, log=print) -> dict:
     """The TDNN's estimate of the simulated people's presses, beside the hands' true force: a
     shadow perception takes its own reading (its own noise draw, so the passes are not bit for
@@ -176,6 +213,13 @@ def tdnn_reading_section(participants: int = 6, seed: int = 1, log=print) -> dic
     out: dict = {f"tdnn_over_hand.{key}": median(v) for key, v in ratios.items()}
     out.update({f"raw_over_hand.{key}": median(v) for key, v in raw.items()})
     out.update({f"samples.{key}": len(v) for key, v in ratios.items()})
+    out["steady_press"] = steady = steady_press_reading()
+    log(
+        f"TDNN / force of a steady press normal to a face, ideal reading: "
+        f"{steady['min']:.2f}-{steady['max']:.2f} over faces, heights "
+        f"{STEADY_HEIGHTS_M} m and forces {STEADY_FORCES_N} N; at 1.05 m and 25 N "
+        f"{min(steady['1.05m_25N']):.2f}-{max(steady['1.05m_25N']):.2f}"
+    )
     log(
         f"TDNN / hand force, median: driving {out['tdnn_over_hand.driving']:.2f} "
         f"({out['samples.driving']} samples), standing {out['tdnn_over_hand.standing']:.2f} "
