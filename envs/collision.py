@@ -9,7 +9,7 @@ from gymnasium import spaces
 
 from canny_twin.checks import require_real
 from canny_twin.envs.base import CannyEnv
-from canny_twin.envs.reaction import ContactReaction
+from canny_twin.envs.reaction import make_reaction
 from canny_twin.robot import constants as C
 from canny_twin.robot.perception import DEFAULT_ESTIMATOR, ContactPerception
 from canny_twin.robot.sensors import (
@@ -103,15 +103,12 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         reaction: bool = False,
         **kwargs: Any,
     ) -> None:
-        if not isinstance(reaction, bool):
-            raise TypeError(f"CannyCollisionEnv: reaction must be True or False, got {reaction!r}")
-        if reaction and perception != "tdnn":
+        if reaction is True and perception != "tdnn":
             raise ValueError(
                 "CannyCollisionEnv: reaction=True needs perception='tdnn' (the contact-type "
                 f"network was trained on the TDNN's estimate), got {perception!r}"
             )
-        self.reaction = ContactReaction() if reaction else None
-        self._event = None  # the event the reaction classified at the last step
+        self.reaction = make_reaction("CannyCollisionEnv", reaction)
         self.room = generate_room(room) if isinstance(room, (int, np.integer)) else room
         if not isinstance(self.room, Room):
             raise ValueError(f"room must be a Room or a room seed, got {room!r}")
@@ -147,7 +144,6 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         pose = sample_free_poses(self._free, self._grid, 1, self.np_random)[0]
         self.twin.reset(pose=tuple(float(v) for v in pose))
         self.perception.reset()
-        self._event = None
         if self.reaction is not None:
             self.reaction.reset()
         self._sense()
@@ -159,11 +155,7 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         self.twin.step(command)
         self._sense()
         if self.reaction is not None:
-            origin, rotation = self.twin.sensor_frame()
-            twist = self.twin.base_twist()
-            self._event = self.reaction.observe(
-                self._percept, self._reading, twist, rotation, origin
-            )
+            self.reaction.after_step(self.twin, self._percept, self._reading)
 
     def _sense(self) -> None:
         """The step's F/T, IMU and laser readings (their noise draws here), and the force the
@@ -223,7 +215,7 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
             "p_push": self._percept.p_push,
             "perceived_impact_point": perceived_point,
             "perceived_impact_valid": has_impact,
-            **(self.reaction.info(self._event) if self.reaction is not None else {}),
+            **(self.reaction.info() if self.reaction is not None else {}),
         }
 
     def _get_reset_info(self) -> dict[str, Any]:

@@ -17,9 +17,11 @@ from gymnasium import spaces
 
 from canny_twin.checks import require_bool, require_instance
 from canny_twin.envs.base import DEFAULT_SIZE, CannyEnv
+from canny_twin.envs.reaction import make_reaction
 from canny_twin.robot import constants as C
 from canny_twin.robot.floors import Floor
 from canny_twin.robot.model import build_spec
+from canny_twin.robot.perception import ContactPerception
 from canny_twin.robot.sensors import SensorNoise
 from canny_twin.robot.twin import CannyTwin
 from canny_twin.scenes.force_stick import (
@@ -132,7 +134,10 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
     (F, r x F) in the F/T sensor frame about its origin; ``impact_point`` (3,) the contact point
     in the sensor frame (NaN without contact); ``contact`` (bool); ``twist`` (3,) the measured
     base twist (vx, vy, omega); ``command`` (3,) the commanded twist (the clipped action, zero
-    with ``motion=False``); ``pose`` (3,) base (x, y, yaw); and the reward term.
+    with ``motion=False``; with ``reaction``, what the reaction made of it); ``pose`` (3,) base
+    (x, y, yaw); and the reward term. With ``reaction`` also ``reaction_mode``,
+    ``contact_type`` and ``collision_mark`` (:meth:`~canny_twin.envs.reaction.
+    ContactReaction.info`).
 
     ## Rewards
     One term, ``reward_tracking = -|command - measured twist|`` (Euclidean norm of (vx, vy,
@@ -146,8 +151,10 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
 
     ## Episode End
     Terminates if the base tilts more than 15 deg (tipped over, ``info["tipped"]``, as every
-    Canny env; the press forces are capped so that a press alone does not do it). Truncation
-    by ``max_episode_steps`` at registration.
+    Canny env; the press forces are capped so that a press alone does not do it) and, with
+    ``reaction``, when the reaction stops at a press it classified as a collision (there is
+    nothing here to collide with: every contact is the stick's press, a push). Truncation by
+    ``max_episode_steps`` at registration.
 
     ## Arguments
     - ``floor``: preset name (``vinyl``, ``stone``, ``carpet``) or any :class:`Floor`.
@@ -160,10 +167,15 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
       ``check_env`` compares them with ``==`` and NaN never equals itself). The datasets store
       NaN there and ask for it with ``no_contact_point=math.nan``.
     - ``max_lin_vel``, ``max_ang_vel``: action bounds, m/s and rad/s.
+    - ``reaction``: the reaction policy of ``CannyCollision-v0`` (:class:`~canny_twin.envs.
+      reaction.ContactReaction`, issue 17 item 2) between the action and the robot, on the
+      TDNN's estimate: comply from a contact's onset, yield to a classified push (v = k F) while
+      it lasts, stop at a classified collision, hand a lean or nothing back to the action.
+      Needs ``motion=True`` (at rest the base holds still).
     - ``render_mode``, ``width``, ``height``, ``camera_name``: as in :class:`CannyEnv`.
 
     ## Version History
-    - v0: initial version (MuJoCo 4, Gymnasium 1.4).
+    - v0: initial version (MuJoCo 4, Gymnasium 1.4); ``reaction`` added later, default off.
     """
 
     def __init__(
@@ -177,12 +189,19 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
         no_contact_point: float = 0.0,
         max_lin_vel: float = C.TELEOP_MAX_LIN_VEL,
         max_ang_vel: float = C.TELEOP_MAX_ANG_VEL,
+        reaction: bool = False,
         render_mode: str | None = None,
         width: int = DEFAULT_SIZE,
         height: int = DEFAULT_SIZE,
         camera_name: str | None = "follow",
     ) -> None:
         require_bool("CannyForceEnv", "motion", motion)
+        self.reaction = make_reaction("CannyForceEnv", reaction)
+        if self.reaction is not None and not motion:
+            raise ValueError("CannyForceEnv: reaction=True needs motion=True (at rest the base "
+                             "holds still whatever is commanded)")  # fmt: skip
+        # the reaction's perception: the TDNN its classifier was trained on
+        self.perception = ContactPerception("tdnn") if reaction else None
         require_instance("CannyForceEnv", "press", press, (PressConfig, type(None)))
         if not (math.isfinite(start_radius) and 0.0 <= start_radius <= 4.0):
             raise ValueError(f"start_radius must be in [0, 4] m, got {start_radius}")
@@ -227,9 +246,14 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
     def _actuate(self, command: np.ndarray) -> None:
         """Move the stick's hand for this frame, then one 50 Hz step with the twist ``command``."""
         self._drive_stick()
+        if self.reaction is not None:
+            command = self.reaction.command(command, yaw=float(self.twin.base_pose()[2]))
         self._last_command = command
         self.twin.step(command)
         self._sense()
+        if self.reaction is not None:
+            percept = self.perception.read(self._reading)
+            self.reaction.after_step(self.twin, percept, self._reading)
 
     def _command(self, action: object) -> np.ndarray:
         command = super()._command(action)
@@ -289,7 +313,11 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
             "twist": self._twist,
             "command": self._last_command.copy(),
             "pose": self.twin.base_pose(),
+            **(self.reaction.info() if self.reaction is not None else {}),
         }
+
+    def _terminated(self) -> bool:
+        return self.reaction is not None and self.reaction.stopped  # a classified collision
 
     def reset_model(self) -> np.ndarray:
         rng = self.np_random
@@ -306,6 +334,9 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
         self._frame = 0
         self._last_command = np.zeros(3)
         self._sense()
+        if self.reaction is not None:
+            self.perception.reset()
+            self.reaction.reset()
         return self._get_obs()
 
     def _get_reset_info(self) -> dict[str, Any]:

@@ -12,7 +12,7 @@ from gymnasium import spaces
 
 from canny_twin.checks import require_real
 from canny_twin.envs.base import DEFAULT_SIZE, CannyEnv
-from canny_twin.envs.reaction import ContactReaction
+from canny_twin.envs.reaction import make_reaction
 from canny_twin.robot import constants as C
 from canny_twin.robot.floors import Floor
 from canny_twin.robot.kinematics import world_to_body
@@ -168,13 +168,10 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
                    "push_weight": push_weight, "goal_reward": goal_reward}  # fmt: skip
         for name, value in weights.items():
             require_real(owner, name, value, low=-math.inf)
-        if not isinstance(reaction, bool):
-            raise TypeError(f"CannyPushEnv: reaction must be True or False, got {reaction!r}")
         # the reaction yields to a push itself (v = k F on the TDNN's estimate, the perception its
         # classifier was trained on): the study's own v_c = k F is then off
-        self.reaction = ContactReaction(gain=force_gain) if reaction else None
+        self.reaction = make_reaction("CannyPushEnv", reaction, gain=force_gain)
         self.perception = ContactPerception("tdnn") if reaction else None
-        self._event = None
         if walk is not None and walk not in (*walkers.WALK_KINDS, "mixed"):
             raise ValueError(f"walk must be None, 'mixed' or one of {walkers.WALK_KINDS}, got "
                              f"{walk!r}")  # fmt: skip
@@ -230,10 +227,8 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         self._hand = self.scene.observe()
         self._reading = self.twin.read()  # the step's outcome, read by obs, reward, end, info
         if self.reaction is not None:
-            origin, rotation = self.twin.sensor_frame()
-            self._event = self.reaction.observe(self.perception.read(self._reading),
-                                                self._reading, self.twin.base_twist(), rotation,
-                                                origin)  # fmt: skip
+            percept = self.perception.read(self._reading)
+            self.reaction.after_step(self.twin, percept, self._reading)
         xy = self.twin.base_pose()[:2]
         self._prev_dist, self._dist = self._dist, float(np.linalg.norm(self._goal - xy))
         people = self.scene.people_xy
@@ -288,7 +283,7 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
             "pushes": sum(p.pushes for p in self.scene.people),
             "discomfort": [p.event.discomfort_m for p in self.scene.people],
             "is_success": self._dist <= self.goal_tolerance,
-            **(self.reaction.info(self._event) if self.reaction is not None else {}),
+            **(self.reaction.info() if self.reaction is not None else {}),
         }
 
     def reset_model(self) -> np.ndarray:
@@ -308,7 +303,6 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         if self.reaction is not None:
             self.perception.reset()
             self.reaction.reset()
-            self._event = None
         self._hand = np.zeros(3)
         self._dist = self._prev_dist = float(np.linalg.norm(self._goal - start))
         self._min_dist = float(np.linalg.norm(self.scene.people_xy - start, axis=1).min())

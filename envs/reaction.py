@@ -40,6 +40,14 @@ SHIPPED_RUNTIME = "contact_type_runtime"
 MODES = ("drive", "comply", "yield", "stopped")
 
 
+def make_reaction(owner: str, reaction: object, **kwargs) -> ContactReaction | None:
+    """The reaction an environment's ``reaction`` argument asks for (None for False); anything
+    but a bool raises, naming ``owner``."""
+    if not isinstance(reaction, bool):
+        raise TypeError(f"{owner}: reaction must be True or False, got {reaction!r}")
+    return ContactReaction(**kwargs) if reaction else None
+
+
 @dataclass
 class ReactionEvent:
     """One classified contact event."""
@@ -69,6 +77,7 @@ class ContactReaction:
     def reset(self) -> None:
         self._detector.reset()
         self.events = []
+        self.last_event: ReactionEvent | None = None  # the one classified at the last step
         self.mode = "drive"
         self._step = -1
         self._force_world = np.zeros(2)
@@ -79,10 +88,11 @@ class ContactReaction:
         """World impact points of the classified collisions (the map marks)."""
         return [e.impact_point for e in self.events if e.kind == "collision"]
 
-    def info(self, event: ReactionEvent | None) -> dict:
-        """An environment's ``info`` entries: the mode, the class of ``event`` (the one
-        classified at this step, "" if none) and the last collision's map mark (zeros if none:
-        Gymnasium's determinism check compares infos without NaN)."""
+    def info(self, event: ReactionEvent | None = None) -> dict:
+        """An environment's ``info`` entries: the mode, the class of ``event`` (default: the one
+        classified at the last step; "" if none) and the last collision's map mark (zeros if
+        none: Gymnasium's determinism check compares infos without NaN)."""
+        event = self.last_event if event is None else event
         marks = [m for m in self.marks if np.isfinite(m).all()]
         return {
             "reaction_mode": self.mode,
@@ -103,6 +113,12 @@ class ContactReaction:
         v = np.clip(self.gain * self._force_world, -C.TELEOP_MAX_LIN_VEL, C.TELEOP_MAX_LIN_VEL)
         vx, vy = world_to_body(v, yaw)
         return np.array([vx, vy, 0.0])
+
+    def after_step(self, twin, percept, reading) -> ReactionEvent | None:
+        """:meth:`observe` with the sensor frame and measured twist taken from ``twin`` (a
+        :class:`~canny_twin.robot.twin.CannyTwin` after its step): what an environment calls."""
+        origin, rotation = twin.sensor_frame()
+        return self.observe(percept, reading, twin.base_twist(), rotation, origin)
 
     def observe(self, percept, reading, twist: np.ndarray, rotation: np.ndarray,
                 origin: np.ndarray) -> ReactionEvent | None:  # fmt: skip
@@ -134,4 +150,5 @@ class ContactReaction:
                 self.mode = "drive"
         if self.mode == "yield" and np.linalg.norm(percept.wrench[:3]) <= ONSET_FORCE:
             self.mode = "drive"  # the push is over
+        self.last_event = event
         return event

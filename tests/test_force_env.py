@@ -58,8 +58,9 @@ def motion_run() -> dict:
     return {**run(env, 600, seed=4), "model": env.twin.model}
 
 
-def test_check_env_passes_with_only_the_unnormalized_twist_warning() -> None:
-    env = gym.make(ENV_ID, press=BUSY).unwrapped
+@pytest.mark.parametrize("reaction", [False, True])
+def test_check_env_passes_with_only_the_unnormalized_twist_warning(reaction: bool) -> None:
+    env = gym.make(ENV_ID, press=BUSY, reaction=reaction).unwrapped
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env, skip_render_check=True)

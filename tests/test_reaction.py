@@ -119,3 +119,29 @@ def test_the_push_env_s_reaction_yields_to_a_person_and_never_stops() -> None:
     with pytest.raises(TypeError, match="reaction must be True or False"):
         gym.make("CannyPush-v0", reaction=1)
     env.close()
+
+
+def test_the_force_env_s_reaction_yields_along_the_stick_s_push() -> None:
+    # CannyForce-v0 with the reaction: the robot drives on while the force stick presses; every
+    # contact is a push, so none may be taken for a collision, and while the reaction yields the
+    # executed planar twist points along the stick's true force (v = k F on the TDNN's estimate)
+    env = gym.make("CannyForce-v0", reaction=True, max_episode_steps=700)
+    env.reset(seed=0)
+    kinds, cosines = [], []
+    for _ in range(700):
+        _, _, terminated, truncated, info = env.step(np.array([0.2, 0.0, 0.0], np.float32))
+        kinds += [info["contact_type"]] if info["contact_type"] else []
+        force, command = info["wrench"][:2], info["command"][:2]
+        if info["reaction_mode"] == "yield" and np.linalg.norm(force) > 5.0:
+            # the wrench is in the sensor frame, whose axes are the base's up to the shell's rock
+            cosines.append(command @ force / np.linalg.norm(command) / np.linalg.norm(force))
+        assert not terminated
+        if truncated:
+            break
+    assert kinds.count("push") >= 3 and "collision" not in kinds
+    assert len(cosines) > 50 and np.median(cosines) > 0.95
+    env.close()
+    with pytest.raises(ValueError, match="needs motion=True"):
+        gym.make("CannyForce-v0", reaction=True, motion=False)
+    with pytest.raises(TypeError, match="reaction must be True or False"):
+        gym.make("CannyForce-v0", reaction="on")
