@@ -156,3 +156,20 @@ def test_steady_press_reading_feeds_the_press_wrench() -> None:
     assert np.linalg.norm(f) == pytest.approx(wb.STEADY_FORCES_N[-1])
     lever = wb.STEADY_HEIGHTS_M[-1] - C.SENSOR_HEIGHT  # horizontal push: |tau_xy| = |F| h
     assert np.linalg.norm(tau[:2]) == pytest.approx(np.linalg.norm(f) * lever, rel=1e-9)
+
+
+def test_reaction_push_summary_counts_classes_and_collision_share() -> None:
+    ep = {"reached": True, "tipped": False, "stopped": False, "pushes": 2, "min_dist_m": 0.7,
+          "time_s": 20.0, "kinds": ["push", "push", "nothing"]}  # fmt: skip
+    stuck = {**ep, "reached": False, "stopped": True, "time_s": 40.0, "kinds": ["collision"],
+             "min_dist_m": 0.5, "pushes": 1}  # fmt: skip
+    s = wb.reaction_push_summary([ep, stuck])
+    assert s["reached_pct"] == 50.0 and s["stopped_pct"] == 50.0 and s["tipped_pct"] == 0.0
+    assert s["time_to_goal_s"] == 20.0  # only the run that reached the goal
+    assert s["events"] == {"nothing": 1, "collision": 1, "push": 2, "lean": 0}
+    assert s["as_collision_pct"] == 25.0 and s["pushes_per_run"] == 1.5
+    res = {"reaction_push": {"reaction": s}}
+    assert not wb.targets(res)["reaction_push_hands_as_collision_le_5pct"]
+    res["reaction_push"]["reaction"] = wb.reaction_push_summary([ep])
+    assert wb.targets(res)["reaction_push_hands_as_collision_le_5pct"]
+    assert wb.reaction_push_summary([{**ep, "kinds": []}])["as_collision_pct"] is None

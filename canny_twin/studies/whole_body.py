@@ -25,6 +25,9 @@ estimate by default (``raw``: the tared reading the thesis' chapter 4 thresholds
   max), how many passes tipped, and the learned (c, A, w, k);
 * ``reaction``: ``CannyCollision-v0``'s reaction policy (``reaction=True``) on the four motion
   types in the test rooms: collisions stopped after a touch, false stops, delay, map marks;
+* ``reaction_push``: the reaction policy in ``CannyPush-v0`` (``reaction=True``) against the
+  study's own push following (v_c = k F on the F/T path), each participant on the same seeds:
+  goals reached, tipped, stopped, pushes, the smallest distance, the events' classes;
 * ``tdnn_reading``: the TDNN's estimate of the simulated hands' presses against their true
   force, while the robot drives and yields and on a standing robot; and of steady presses
   normal to each face fed as their ideal reading (:func:`steady_press_reading`);
@@ -58,7 +61,9 @@ from canny_twin.robot import constants as C
 from canny_twin.studies.social_navigation import THESIS_PUSH_MAX_N, force_stats, k_matches_real
 
 RESULTS = REPO / "results"
-SECTIONS = ("false_alarms", "table4_1", "push", "reaction", "tdnn_reading", "moving")
+SECTIONS = (
+    "false_alarms", "table4_1", "push", "reaction", "reaction_push", "tdnn_reading", "moving",
+)  # fmt: skip
 MOTIONS = ("forward", "turning", "spinning", "braking")  # the issue's four
 PERCEPTIONS = {"raw": None, "filtered": "tdnn"}  # CollisionConfig.perception per name
 FORCE_SOURCES = ("ft", "tdnn")  # push following: the study's F/T path, the TDNN
@@ -478,6 +483,101 @@ def _min_dist(rec) -> float:
 # --- targets and figures --------------------------------------------------------------------------
 
 
+# --- the reaction policy in the hallway --------------------------------------------------------
+
+#: The contact-types target's bar (issue 17): pushes taken for collisions, at most this share.
+PUSH_AS_COLLISION_MAX_PCT = 5.0
+#: Episodes per participant and condition (the env draws the start offset within +-0.4 m).
+REACTION_PUSH_EPISODES = 2
+MAX_PUSH_EPISODE_STEPS = 2000  # CannyPush-v0's registered TimeLimit: 40 s at 50 Hz
+
+
+def reaction_push_episode(env, seed: int) -> dict:
+    """One ``CannyPush-v0`` episode (unwrapped env) driven by the study's path follower on the
+    straight line from where the robot starts to the goal (v_n of Sec. 5.5.3 as the action):
+    goal reached, tipped, stopped at a classified collision, pushes, smallest distance to the
+    person, time, and the classes of the events the reaction classified (none without it)."""
+    from canny_twin.scenes.navigation import PathFollower, navigation_twist
+    from canny_twin.scenes.passing import ROBOT_YAW
+
+    _, info = env.reset(seed=seed)
+    follower = PathFollower(np.stack([info["robot_xy"], info["goal_xy"]]))
+    kinds, terminated, truncated, steps = [], False, False, 0
+    high = env.action_space.high
+    while not (terminated or truncated) and steps < MAX_PUSH_EPISODE_STEPS:
+        pose = env.twin.base_pose()
+        action = navigation_twist(follower.velocity(pose[:2]), yaw=pose[2], yaw_ref=ROBOT_YAW)
+        _, _, terminated, truncated, info = env.step(
+            np.clip(action, -high, high).astype(np.float32)
+        )
+        steps += 1
+        if info.get("contact_type"):
+            kinds.append(info["contact_type"])
+    return {
+        "reached": bool(info["is_success"]),
+        "tipped": bool(info["tipped"]),
+        "stopped": info.get("reaction_mode") == "stopped",
+        "pushes": int(info["pushes"]),
+        "min_dist_m": float(info["min_person_distance"]),
+        "time_s": steps * env.dt,
+        "kinds": kinds,
+    }
+
+
+def reaction_push_participant(job: tuple[int, int, int]) -> dict:
+    """A shard: participant ``index``'s episodes with the study's v_c = k F on the F/T path and
+    with the reaction policy (the same seeds, so the same start offsets)."""
+    from canny_twin.envs.push import CannyPushEnv
+
+    index, seed, episodes = job
+    out: dict = {}
+    for name, reaction in (("study", False), ("reaction", True)):
+        env = CannyPushEnv(participant=index, reaction=reaction)
+        out[name] = [reaction_push_episode(env, seed + 1000 * index + e) for e in range(episodes)]
+        env.close()
+    return out
+
+
+def reaction_push_summary(episodes: list[dict]) -> dict:
+    """Rates over a condition's episodes (pure): reached, tipped and stopped shares, pushes per
+    run, the smallest distance, the time of the runs that reached the goal, the classified
+    events per class and the share of them taken for collisions."""
+    classes = ("nothing", "collision", "push", "lean")
+    events = {k: sum(x == k for e in episodes for x in e["kinds"]) for k in classes}
+    total = sum(events.values())
+    reached = [e["time_s"] for e in episodes if e["reached"]]
+    return {
+        "episodes": len(episodes),
+        "reached_pct": 100.0 * float(np.mean([e["reached"] for e in episodes])),
+        "tipped_pct": 100.0 * float(np.mean([e["tipped"] for e in episodes])),
+        "stopped_pct": 100.0 * float(np.mean([e["stopped"] for e in episodes])),
+        "pushes_per_run": float(np.mean([e["pushes"] for e in episodes])),
+        "min_dist_m": float(np.mean([e["min_dist_m"] for e in episodes])),
+        "time_to_goal_s": float(np.mean(reached)) if reached else None,
+        "events": events,
+        "as_collision_pct": 100.0 * events["collision"] / total if total else None,
+    }
+
+
+def reaction_push_section(participants: int, seed: int, backend: Backend, log=print) -> dict:
+    """The reaction policy in ``CannyPush-v0`` against the study's own push following, per
+    participant on the same seeds: the people's hands are the only contacts, so every event the
+    reaction takes for a collision stops the robot in front of a person."""
+    jobs = [(k, seed, REACTION_PUSH_EPISODES) for k in range(participants)]
+    done = dict(run_shards(reaction_push_participant, jobs, backend))
+    runs = [done[k] for k in range(len(jobs))]
+    out: dict = {"participants": participants, "episodes_per_participant": REACTION_PUSH_EPISODES}
+    for name in ("study", "reaction"):
+        out[name] = summary = reaction_push_summary([e for r in runs for e in r[name]])
+        log(
+            f"reaction in the hallway, {name:8s}: reached {summary['reached_pct']:.0f} %, "
+            f"tipped {summary['tipped_pct']:.0f} %, stopped {summary['stopped_pct']:.0f} %, "
+            f"{summary['pushes_per_run']:.2f} pushes/run, closest {summary['min_dist_m']:.2f} m, "
+            f"events {summary['events']}"
+        )
+    return out
+
+
 def targets(res: dict) -> dict[str, bool]:
     """Met (True) or missed, for the sections that ran: fewer false alarms per hour filtered
     than raw for each motion type that raises any; no more than 5 points more missed contacts;
@@ -510,6 +610,12 @@ def targets(res: dict) -> dict[str, bool]:
             met[f"push_force_p95_le_50.{source}"] = p95 is not None and p95 <= THESIS_PUSH_MAX_N
             k, error = push[source]["theta_combined"][-1], push[source]["min_dist_error_m"]
             met[f"k_negative_within_2x.{source}"] = k_matches_real(k, error)
+    rp = res.get("reaction_push")
+    if rp and rp["reaction"]["as_collision_pct"] is not None:
+        # the contact-types bar on the people's own hands: pushes taken for collisions
+        met["reaction_push_hands_as_collision_le_5pct"] = (
+            rp["reaction"]["as_collision_pct"] <= PUSH_AS_COLLISION_MAX_PCT
+        )
     moving = res.get("moving")
     if moving:
         # fewer by more than chance: the paired difference's 95 % interval lies below zero
@@ -554,6 +660,8 @@ def main(argv: list[str] | None = None) -> dict:
             res[section] = tdnn_reading_section(min(6, budgets["participants"]), args.seed + 1)
         elif section == "reaction":
             res[section] = reaction_section(budgets["episodes"], budgets["seconds"], args.seed)
+        elif section == "reaction_push":
+            res[section] = reaction_push_section(budgets["participants"], args.seed, backend)
         elif section == "moving":
             res[section] = moving_section(
                 budgets["participants"],
