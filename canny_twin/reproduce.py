@@ -756,7 +756,46 @@ def stage_contact(args: argparse.Namespace, log: Progress) -> StageResult:
     out.rows.append(("missed contacts, raw / TDNN perception (quick)",
                      f"{num(fa['missed_contacts_pct.raw'])} / "
                      f"{num(fa['missed_contacts_pct.filtered'])} %", ""))  # fmt: skip
+    _reaction_in_the_hallway(args, log, backend, out)
     return out
+
+
+REACTION_QUICK_PARTICIPANTS = 2  # of the 13, two episodes each per condition
+
+
+def _reaction_in_the_hallway(args, log: Progress, backend, out: StageResult) -> None:
+    """The reaction policy in CannyPush-v0 (``reaction=True``) against the study's push
+    following: the people's hands taken for collisions (the contact-types bar), and a replay."""
+    from canny_twin.replay.reaction import write_reaction_replay
+    from canny_twin.studies import whole_body
+
+    participants = 13 if args.full else REACTION_QUICK_PARTICIPANTS
+    log(f"contact: the reaction in the hallway, {participants} participants")
+    res = whole_body.reaction_push_section(participants, 0, backend, log=lambda s: None)
+    r, study = res["reaction"], res["study"]
+    basis = f"{'full' if args.full else 'quick'} run, {participants} simulated participants"
+    share = r["as_collision_pct"]
+    finding = Finding(
+        "contact.reaction_hands_as_collision_le_5pct",
+        "CannyPush-v0 with the reaction: the people's hand presses taken for collisions",
+        "no event" if share is None else f"{share:.1f} % of {sum(r['events'].values())} events",
+        "beyond the thesis (Ch. 6)", f"<= {whole_body.PUSH_AS_COLLISION_MAX_PCT:.0f} %",
+        whole_body.targets({"reaction_push": res}).get("reaction_push_hands_as_collision_le_5pct"),
+        basis,
+    )  # fmt: skip
+    if args.full:
+        out.findings.append(finding)
+    else:
+        out.quick.append(finding)
+    for name, v in (("reaction", r), ("study's v_c = k F", study)):
+        out.rows.append((
+            f"hallway, {name}: reached / tipped / stopped / pushes per run ({basis})",
+            f"{v['reached_pct']:.0f} / {v['tipped_pct']:.0f} / {v['stopped_pct']:.0f} % / "
+            f"{v['pushes_per_run']:.2f}", "-",
+        ))  # fmt: skip
+    replay = write_reaction_replay(_results(args) / "reaction_push.rrd", participant=0, seed=0)
+    out.files.append(replay.path)
+    log(f"contact: replay of the reaction in the hallway, {len(replay.events)} events classified")
 
 
 #: Chapter 2's quick dataset in the main job: 48 frames (24 train, 8 test1, 2 sequences of 8).

@@ -17,6 +17,9 @@ Motion types (the thesis' teleoperation range is |v| <= 0.75 m/s, |omega| <= 1.5
   of issue 14).
 - ``huge``: actions of magnitude up to 1e6 with random signs (far outside the box: the env
   clips them).
+
+:class:`HallwayFollower` drives ``CannyPush-v0`` as the study's robot does: the path follower's
+v_n on the straight line from where the episode starts to the goal (Sec. 5.5.3).
 """
 
 from __future__ import annotations
@@ -70,3 +73,24 @@ def make_policy(name: str, high: np.ndarray, rng: np.random.Generator) -> Policy
     if name == "huge":
         return lambda k: HUGE * rng.uniform(-1.0, 1.0, size=3)
     raise ValueError(f"unknown policy {name!r}; choose from {POLICIES}")
+
+
+class HallwayFollower:
+    """The study's v_n as ``CannyPush-v0``'s action (Sec. 5.5.3): the path follower on the
+    straight line from ``start_xy`` to ``goal_xy`` (the reset info's ``robot_xy`` and
+    ``goal_xy``), holding the robot's heading; called with the base pose (x, y, yaw), it returns
+    the body twist clipped to ``high``."""
+
+    def __init__(self, start_xy: np.ndarray, goal_xy: np.ndarray, high: np.ndarray) -> None:
+        from canny_twin.scenes.navigation import PathFollower
+
+        self.follower = PathFollower(np.stack([start_xy, goal_xy]).astype(float))
+        self.high = np.asarray(high, dtype=np.float64)
+
+    def __call__(self, pose: np.ndarray) -> np.ndarray:
+        from canny_twin.scenes.navigation import navigation_twist
+        from canny_twin.scenes.passing import ROBOT_YAW
+
+        v = self.follower.velocity(np.asarray(pose[:2], float))
+        action = navigation_twist(v, yaw=float(pose[2]), yaw_ref=ROBOT_YAW)
+        return np.clip(action, -self.high, self.high)

@@ -172,6 +172,7 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         # classifier was trained on): the study's own v_c = k F is then off
         self.reaction = make_reaction("CannyPushEnv", reaction, gain=force_gain)
         self.perception = ContactPerception("tdnn") if reaction else None
+        self.percept = None  # with the reaction: the perception of the last step
         if walk is not None and walk not in (*walkers.WALK_KINDS, "mixed"):
             raise ValueError(f"walk must be None, 'mixed' or one of {walkers.WALK_KINDS}, got "
                              f"{walk!r}")  # fmt: skip
@@ -227,8 +228,8 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         self._hand = self.scene.observe()
         self._reading = self.twin.read()  # the step's outcome, read by obs, reward, end, info
         if self.reaction is not None:
-            percept = self.perception.read(self._reading)
-            self.reaction.after_step(self.twin, percept, self._reading)
+            self.percept = self.perception.read(self._reading)  # the replay draws it
+            self.reaction.after_step(self.twin, self.percept, self._reading)
         xy = self.twin.base_pose()[:2]
         self._prev_dist, self._dist = self._dist, float(np.linalg.norm(self._goal - xy))
         people = self.scene.people_xy

@@ -15,8 +15,12 @@ twist the robot gets:
 * then, by the class the shipped network (:class:`~canny_twin.robot.contact_events.
   ContactTypeRuntime`) gives the window: ``collision``: stop, and the event's perceived impact
   point (world frame) is marked (:attr:`ContactReaction.marks`), the environment ends the episode
-  as chapter 4's robot stops at a collision; ``push``: keep yielding while the estimate stays
-  above the onset force; ``lean`` and ``nothing``: back to the agent's action.
+  as chapter 4's robot stops at a collision; ``push``: yield, the agent's action plus v = k F
+  (Eq. 5.6, v_r = v_n + v_c: how the thesis' navigating robot follows a push), while the
+  estimate stays above the onset force; ``lean`` and ``nothing``: back to the agent's action.
+  Yielding on top of the action, not instead of it: a robot that only moved along the push
+  stalled in front of the person pressing it, the path follower steering it back into their
+  way whenever the hand let go (``benchmarks/whole_body.py --sections reaction_push``).
 """
 
 from __future__ import annotations
@@ -112,7 +116,11 @@ class ContactReaction:
             return np.zeros(3)
         v = np.clip(self.gain * self._force_world, -C.TELEOP_MAX_LIN_VEL, C.TELEOP_MAX_LIN_VEL)
         vx, vy = world_to_body(v, yaw)
-        return np.array([vx, vy, 0.0])
+        if self.mode == "comply":  # not classified yet: the action suspended
+            return np.array([vx, vy, 0.0])
+        twist = np.asarray(action, dtype=np.float64) + np.array([vx, vy, 0.0])  # yield: Eq. 5.6
+        twist[:2] = np.clip(twist[:2], -C.TELEOP_MAX_LIN_VEL, C.TELEOP_MAX_LIN_VEL)
+        return twist
 
     def after_step(self, twin, percept, reading) -> ReactionEvent | None:
         """:meth:`observe` with the sensor frame and measured twist taken from ``twin`` (a

@@ -48,11 +48,15 @@ def test_a_push_is_complied_with_then_yielded_to_until_it_ends() -> None:
     assert modes[4] == "drive" and modes[5] == "comply"  # the onset: compliant at once
     assert modes[5 + after - 1] == "yield"  # classified a push when its window was full
     assert modes[-1] == "drive"  # the push is over
-    reaction.mode = "yield"
+    reaction.mode = "comply"
     reaction._force_world = np.array([20.0, 0.0])
-    # v = k F in the body frame: a robot facing +y is pushed to its right (-y body)
+    # v = k F in the body frame: a robot facing +y is pushed to its right (-y body); while the
+    # event is not classified the action is suspended, once it is a push it is added (Eq. 5.6)
     np.testing.assert_allclose(reaction.command(np.ones(3), yaw=np.pi / 2), [0.0, -0.6, 0.0],
                                atol=1e-12)  # fmt: skip
+    reaction.mode = "yield"
+    np.testing.assert_allclose(reaction.command(np.array([0.3, 0.2, 0.1]), yaw=np.pi / 2),
+                               [0.3, -0.4, 0.1], atol=1e-12)  # fmt: skip
 
 
 def test_a_collision_stops_and_marks_a_lean_hands_back() -> None:
@@ -124,14 +128,16 @@ def test_the_push_env_s_reaction_yields_to_a_person_and_never_stops() -> None:
 def test_the_force_env_s_reaction_yields_along_the_stick_s_push() -> None:
     # CannyForce-v0 with the reaction: the robot drives on while the force stick presses; every
     # contact is a push, so none may be taken for a collision, and while the reaction yields the
-    # executed planar twist points along the stick's true force (v = k F on the TDNN's estimate)
+    # executed planar twist less the action points along the stick's true force (v = k F on the
+    # TDNN's estimate, added to the action)
     env = gym.make("CannyForce-v0", reaction=True, max_episode_steps=700)
     env.reset(seed=0)
     kinds, cosines = [], []
+    action = np.array([0.2, 0.0, 0.0], np.float32)
     for _ in range(700):
-        _, _, terminated, truncated, info = env.step(np.array([0.2, 0.0, 0.0], np.float32))
+        _, _, terminated, truncated, info = env.step(action)
         kinds += [info["contact_type"]] if info["contact_type"] else []
-        force, command = info["wrench"][:2], info["command"][:2]
+        force, command = info["wrench"][:2], info["command"][:2] - action[:2]
         if info["reaction_mode"] == "yield" and np.linalg.norm(force) > 5.0:
             # the wrench is in the sensor frame, whose axes are the base's up to the shell's rock
             cosines.append(command @ force / np.linalg.norm(command) / np.linalg.norm(force))

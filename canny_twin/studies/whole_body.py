@@ -497,19 +497,14 @@ def reaction_push_episode(env, seed: int) -> dict:
     straight line from where the robot starts to the goal (v_n of Sec. 5.5.3 as the action):
     goal reached, tipped, stopped at a classified collision, pushes, smallest distance to the
     person, time, and the classes of the events the reaction classified (none without it)."""
-    from canny_twin.scenes.navigation import PathFollower, navigation_twist
-    from canny_twin.scenes.passing import ROBOT_YAW
+    from canny_twin.envs.drive_policies import HallwayFollower
 
     _, info = env.reset(seed=seed)
-    follower = PathFollower(np.stack([info["robot_xy"], info["goal_xy"]]))
+    policy = HallwayFollower(info["robot_xy"], info["goal_xy"], env.action_space.high)
     kinds, terminated, truncated, steps = [], False, False, 0
-    high = env.action_space.high
     while not (terminated or truncated) and steps < MAX_PUSH_EPISODE_STEPS:
-        pose = env.twin.base_pose()
-        action = navigation_twist(follower.velocity(pose[:2]), yaw=pose[2], yaw_ref=ROBOT_YAW)
-        _, _, terminated, truncated, info = env.step(
-            np.clip(action, -high, high).astype(np.float32)
-        )
+        action = policy(env.twin.base_pose()).astype(np.float32)
+        _, _, terminated, truncated, info = env.step(action)
         steps += 1
         if info.get("contact_type"):
             kinds.append(info["contact_type"])
@@ -647,6 +642,9 @@ def main(argv: list[str] | None = None) -> dict:
         parser.error("--epochs >= 1, 1 <= --participants <= 13")
     backend = backend_from_args(parser, args)
     start = time.perf_counter()
+    # the code this process runs is the code at its start: each section names that commit, not
+    # the one checked out when it ends (a long run outlives commits made beside it)
+    run_provenance = provenance()
     res: dict = {"quick": args.quick, "budgets": budgets, "seed": args.seed, "stages": {}}
     for section in args.sections:
         t0 = time.perf_counter()
@@ -672,7 +670,7 @@ def main(argv: list[str] | None = None) -> dict:
         else:
             res[section] = push_section(budgets["participants"], args.seed, backend)
         res["stages"][section] = {"wall_s": time.perf_counter() - t0}
-        res[section]["provenance"] = provenance()
+        res[section]["provenance"] = run_provenance
         print(f"[{section}] done in {res['stages'][section]['wall_s']:.0f} s", flush=True)
     name = "whole_body_quick.json" if args.quick else "whole_body.json"
     target = args.out / name
@@ -689,7 +687,7 @@ def main(argv: list[str] | None = None) -> dict:
     res["targets_met"] = sum(res["targets"].values())
     res["targets_total"] = len(res["targets"])
     res["wall_s"] = time.perf_counter() - start
-    res["provenance"] = provenance()
+    res["provenance"] = run_provenance
     args.out.mkdir(parents=True, exist_ok=True)
     write_json(target, res)
     for key, ok in res["targets"].items():
