@@ -225,6 +225,17 @@ FORCE_THESIS = {  # target key -> (finding, thesis, target)
     "tdnn_update_le_30us": ("TDNN streaming update", "", "<= 30 us"),
     "suite_generation_le_60_s": ("whole Table 3.1 suite generated (2 workers)", "", "<= 60 s"),
     "tdnn_training_le_5_min": ("TDNN training on the default set", "", "<= 5 min"),
+    "fig3_8_every_nn_beats_kalman": (
+        "Fig. 3.8: the worst network of the memory sweep (n, with/without IMU) against the "
+        "Kalman filter, e_F on vinyl-motion",
+        "every network below Kalman's 8.02, even n = 0",
+        "every network below the Kalman filter",
+    ),
+    "fig3_8_imu_helps_at_every_memory": (
+        "Fig. 3.8: e_F with the IMU / without it, at every memory",
+        "slightly worse without the IMU",
+        "with the IMU <= without, each n",
+    ),
 }
 
 
@@ -244,6 +255,14 @@ def _force_ours(key: str, res: dict) -> tuple[str, float]:
             return f"{other:.2f} / {v:.2f} = {other / v:.2f}", other / v
         other = res[f"e_F.{m}.{floor}"]
         return f"{v:.2f} / {other:.2f} = {v / other:.2f}", v / other
+    sweep = res.get("fig3_8")
+    if key == "fig3_8_every_nn_beats_kalman":
+        worst, k = max(sweep["imu"] + sweep["no_imu"]), res["e_F.kalman.vinyl"]
+        return f"{worst:.2f} against {k:.2f} N", worst
+    if key == "fig3_8_imu_helps_at_every_memory":
+        pairs = zip(sweep["memory"], sweep["imu"], sweep["no_imu"], strict=True)
+        text = ", ".join(f"n={n}: {a:.2f} / {b:.2f}" for n, a, b in pairs)
+        return text + " N", max(a / b for a, b in zip(sweep["imu"], sweep["no_imu"], strict=True))
     value = {
         "nn_invalid_motion_le_5pct": res["invalid_impact_pct.nn.motion"],
         "tdnn_update_le_30us": res["tdnn_update_us"],

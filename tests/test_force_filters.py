@@ -258,3 +258,57 @@ def test_common_frames_need_contact_and_a_valid_point_for_every_method() -> None
     mask, points = common_impact_frames({"a": a, "b": b}, contact, true_points)
     np.testing.assert_array_equal(mask, [True, False, False])
     np.testing.assert_allclose(points["a"][0], p, atol=1e-12)
+
+
+# --- Fig. 3.8 from shipped sweep networks -------------------------------------------------------
+
+
+def test_shipped_sweep_is_evaluated_per_memory_and_verified(tmp_path) -> None:
+    from canny_twin.data import shipped
+    from canny_twin.learners.tdnn import TDNNConfig, save_checkpoint, train_tdnn
+    from canny_twin.model_store import ShippedModelError
+    from canny_twin.studies import force_filters as ff
+
+    train, test = _synthetic(400, seed=1), _synthetic(300, seed=2)
+    expected = {}
+    for use_imu in (True, False):
+        cfg = TDNNConfig(memory=1, use_imu=use_imu, hidden=16, head=8, epochs=1)
+        net, _ = train_tdnn(train, config=cfg)
+        w, _ = net.filter_sequence(test.ft, test.imu, test.episode)
+        expected[use_imu] = e_force(w, test.wrench)
+        path = tmp_path / f"{ff.sweep_name(1, use_imu)}.pt"
+        save_checkpoint(net, path)
+        shipped.publish(ff.sweep_name(1, use_imu), path, kind="tdnn", description="test",
+                        command="test", data={}, figures={"memory": 1, "use_imu": use_imu},
+                        root=tmp_path / "models")  # fmt: skip
+    res = ff.evaluate_shipped_sweep(test, root=tmp_path / "models")
+    assert res["memory"] == [1]
+    assert res["imu"] == [pytest.approx(expected[True])]
+    assert res["no_imu"] == [pytest.approx(expected[False])]
+    # the pair is incomplete: no figure, not half of one
+    (tmp_path / "models" / f"{ff.sweep_name(1, False)}.manifest.json").unlink()
+    assert ff.evaluate_shipped_sweep(test, root=tmp_path / "models") is None
+    # an edited checkpoint is refused by its checksum
+    shipped.publish(ff.sweep_name(1, False), tmp_path / f"{ff.sweep_name(1, False)}.pt",
+                    kind="tdnn", description="test", command="test", data={},
+                    figures={"memory": 1, "use_imu": False}, root=tmp_path / "models")  # fmt: skip
+    with open(tmp_path / "models" / f"{ff.sweep_name(1, True)}.pt", "ab") as f:
+        f.write(b"x")
+    with pytest.raises(ShippedModelError):
+        ff.evaluate_shipped_sweep(test, root=tmp_path / "models")
+
+
+def test_fig3_8_targets_need_every_network_below_kalman_and_the_imu_to_help() -> None:
+    from canny_twin.studies import force_filters as ff
+
+    base = {"e_F.nn.vinyl": 1.0, "e_F.kalman.vinyl": 4.5, "e_F.unfiltered.vinyl": 18.0,
+            "e_F.nn.stone": 1.4, "e_F.nn.carpet": 0.8, "invalid_impact_pct.nn.motion": 0.3,
+            "tdnn_update_us": 20.0, "generation_s": 40.0}  # fmt: skip
+    good = {"memory": [0, 10], "imu": [4.0, 1.1], "no_imu": [4.4, 1.9]}
+    met = ff.targets({**base, "fig3_8": good})
+    assert met["fig3_8_every_nn_beats_kalman"] and met["fig3_8_imu_helps_at_every_memory"]
+    worse = {"memory": [0, 10], "imu": [4.6, 1.1], "no_imu": [4.4, 1.9]}  # n=0 with IMU: 4.6
+    met = ff.targets({**base, "fig3_8": worse})
+    assert not met["fig3_8_every_nn_beats_kalman"]
+    assert not met["fig3_8_imu_helps_at_every_memory"]
+    assert "fig3_8_every_nn_beats_kalman" not in ff.targets(base)

@@ -114,6 +114,9 @@ class Args:
     """Length of the replayed episode, s."""
     ship: bool = False
     """Publish the trained TDNN, Kalman and lowpass to ``models/`` (with manifests)."""
+    ship_sweep: bool = False
+    """Publish the Fig. 3.8 sweep's networks to ``models/`` (``force_tdnn_sweep_n<n>_<imu|
+    noimu>``, with manifests): the main job evaluates them on fresh test data."""
     export_runtime: bool = False
     """Only derive ``models/force_tdnn_runtime.npz`` (the environments' contact perception,
     :mod:`canny_twin.robot.perception`) from the shipped ``force_tdnn`` checkpoint, and exit."""
@@ -144,6 +147,7 @@ class Args:
             replay=self.replay,
             replay_seconds=self.replay_seconds,
             ship=self.ship,
+            ship_sweep=self.ship_sweep,
             export_runtime=self.export_runtime,
         )
 
@@ -280,16 +284,38 @@ def _evaluate_floors(filters: dict, kalman_noimu, sets: dict, res: dict) -> dict
     return preds_by_floor
 
 
-def sweep_network(job: tuple[str, int, bool, int, int, int]) -> float:
+def sweep_network(job: tuple) -> float | tuple[float, bytes]:
     """One network of Fig. 3.8 (a shard of the sweep): the TDNN of memory ``n`` with or without
-    the IMU trained on the suite in ``data_dir`` and its e_F on the vinyl test set."""
-    data_dir, n, use_imu, epochs, seed, threads = job
+    the IMU trained on the suite in ``data_dir`` and its e_F on the vinyl test set. The job:
+    ``(data_dir, n, use_imu, epochs, seed, threads)``, and ``True`` after it to get the
+    checkpoint's bytes back too (shards may run on other nodes: the bytes travel, not a path)."""
+    import tempfile
+
+    from canny_twin.learners.tdnn import save_checkpoint
+
+    data_dir, n, use_imu, epochs, seed, threads, *keep = job
     sets = {name: read_force_set(Path(data_dir) / f"{name}.h5") for name in SWEEP_SETS}
     cfg = TDNNConfig(memory=n, use_imu=use_imu, epochs=epochs, seed=seed, threads=threads)
     f, _ = train_tdnn(sets["vinyl_motion_train"], sets["vinyl_motion_val"], cfg)
     test = sets["vinyl_motion_test"]
     w, _ = f.filter_sequence(test.ft, test.imu, test.episode)
-    return e_force(w, test.wrench)
+    value = e_force(w, test.wrench)
+    if not (keep and keep[0]):
+        return value
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "sweep.pt"
+        save_checkpoint(f, path)
+        return value, path.read_bytes()
+
+
+def sweep_name(n: int, use_imu: bool) -> str:
+    """The shipped name of Fig. 3.8's network of memory ``n`` with or without the IMU."""
+    return f"force_tdnn_sweep_n{n}_{'imu' if use_imu else 'noimu'}"
+
+
+SWEEP_SHIP_COMMAND = (
+    "python benchmarks/force_filters.py --memories 0 5 10 20 --sweep-epochs 8 --ship-sweep"
+)
 
 
 SWEEP_SETS = ("vinyl_motion_train", "vinyl_motion_val", "vinyl_motion_test")
@@ -301,20 +327,49 @@ def _memory_sweep(args: Args, data_dir: Path) -> dict:
     backend and worker count gives the same figures."""
     backend = args.backend_spec()
     jobs = [
-        (str(data_dir), n, use_imu, args.sweep_epochs, args.seed, 1)
+        (str(data_dir), n, use_imu, args.sweep_epochs, args.seed, 1, args.ship_sweep)
         for n in args.memories
         for use_imu in (True, False)
     ]
-    e_f = {}
+    e_f, checkpoints = {}, {}
     for i, value in run_shards(sweep_network, jobs, backend, fresh=True):
+        if args.ship_sweep:
+            value, checkpoints[i] = value
         e_f[i] = value
         _, n, use_imu, *_ = jobs[i]
         print(f"fig 3.8: n={n} {'with' if use_imu else 'without'} IMU: e_F {value:.2f} N")
-    return {
+    out = {
         "memory": list(args.memories),
         "imu": [e_f[i] for i, job in enumerate(jobs) if job[2]],
         "no_imu": [e_f[i] for i, job in enumerate(jobs) if not job[2]],
+        "epochs": args.sweep_epochs,
     }
+    if args.ship_sweep:
+        _ship_sweep(jobs, e_f, checkpoints, data_dir, args)
+    return out
+
+
+def _ship_sweep(jobs: list, e_f: dict, checkpoints: dict, data_dir: Path, args: Args) -> None:
+    """Publish each sweep network to ``models/`` with its figure (its e_F on the vinyl test)."""
+    import tempfile
+
+    from canny_twin.data import shipped
+
+    manifest = json.loads((Path(data_dir) / "vinyl_motion_train.json").read_text())
+    data = {"path": f"{data_dir}/vinyl_motion_train.h5", "sha256": manifest.get("sha256"),
+            "seed": args.seed, "scale": args.scale}  # fmt: skip
+    with tempfile.TemporaryDirectory() as tmp:
+        for i, (_, n, use_imu, epochs, *_) in enumerate(jobs):
+            path = Path(tmp) / f"{sweep_name(n, use_imu)}.pt"
+            path.write_bytes(checkpoints[i])
+            shipped.publish(
+                sweep_name(n, use_imu), path, kind="tdnn", command=SWEEP_SHIP_COMMAND,
+                data=data, figures={"e_F.vinyl": e_f[i], "memory": n, "use_imu": use_imu,
+                                    "epochs": epochs},
+                description=f"Fig. 3.8's TDNN, n = {n} {'with' if use_imu else 'without'} the "
+                f"IMU, {epochs} epochs",
+            )  # fmt: skip
+            print(f"shipped {sweep_name(n, use_imu)}")
 
 
 def run(args: Args, write_replay=None) -> dict:
@@ -376,7 +431,41 @@ def targets(res: dict) -> dict[str, bool]:
     }
     if "tdnn_train_s" in res:
         met["tdnn_training_le_5_min"] = res["tdnn_train_s"] <= TRAINING_TARGET_S
+    sweep = res.get("fig3_8")
+    if sweep:  # Sec. 3.5.2 on Fig. 3.8: every network beats the Kalman filter, even n = 0, and
+        # the networks without the IMU do slightly worse
+        nets = sweep["imu"] + sweep["no_imu"]
+        met["fig3_8_every_nn_beats_kalman"] = max(nets) < res["e_F.kalman.vinyl"]
+        met["fig3_8_imu_helps_at_every_memory"] = all(
+            a <= b for a, b in zip(sweep["imu"], sweep["no_imu"], strict=True)
+        )
     return {k: bool(v) for k, v in met.items()}
+
+
+def evaluate_shipped_sweep(test: ForceSet, root: Path | None = None) -> dict | None:
+    """Fig. 3.8 from the shipped sweep networks (``--ship-sweep``) on the vinyl-motion test set
+    ``test``: e_F per memory with and without the IMU, as :func:`_memory_sweep` reports it;
+    None where none is shipped. Each checkpoint is verified against its manifest first."""
+    from canny_twin.data import shipped
+    from canny_twin.learners.tdnn import load_checkpoint
+    from canny_twin.model_store import MODELS_DIR
+
+    root = MODELS_DIR if root is None else Path(root)
+    found = {}
+    for name in shipped.names(root):
+        if name.startswith("force_tdnn_sweep_"):
+            fig = shipped.manifest(name, root)["figures"]
+            found[(int(fig["memory"]), bool(fig["use_imu"]))] = name
+    memories = sorted({n for n, _ in found})
+    if not memories or any((n, imu) not in found for n in memories for imu in (True, False)):
+        return None
+    out: dict = {"memory": memories, "imu": [], "no_imu": []}
+    for n in memories:
+        for use_imu in (True, False):
+            net = load_checkpoint(shipped.verified_file(found[(n, use_imu)], root))
+            w, _ = net.filter_sequence(test.ft, test.imu, test.episode)
+            out["imu" if use_imu else "no_imu"].append(e_force(w, test.wrench))
+    return out
 
 
 # --- Shipped models (models/force_*.pt|json, canny_twin.data.shipped) -----------------------------
@@ -428,6 +517,12 @@ def evaluate_shipped(args: Args, log=print) -> dict:
                 res[f"invalid_impact_pct.{m}.{key}"] = ev[f"invalid.{m}"]
         log(f"{set_name}: e_F nn {ev['e_F.nn']:.2f} N, kalman {ev['e_F.kalman']:.2f} N")
     res["tdnn_update_us"] = _time_update(filters["nn"], data)
+    sweep = evaluate_shipped_sweep(read_force_set(data_dir / f"{FLOORS['vinyl']}.h5"))
+    if sweep is not None:
+        res["fig3_8"] = sweep
+        imu, no_imu = ([round(v, 2) for v in sweep[k]] for k in ("imu", "no_imu"))
+        log(f"fig 3.8 from the shipped sweep: with IMU {imu}, without {no_imu} N "
+            f"(n = {sweep['memory']})")  # fmt: skip
     res["targets"] = targets(res)
     res["provenance"] = provenance()
     args.results_dir.mkdir(parents=True, exist_ok=True)
