@@ -16,7 +16,8 @@ perceived impact point from MuJoCo's true contact point, and where the positives
 the ground truth (border cell, the free space in front of it, inside an object).
 
 ``fusion`` and ``navigation`` need the thesis-sized dilated FCN that
-``benchmarks/collision_full_dilated.py`` trains and caches (``--model`` picks a checkpoint):
+``benchmarks/collision_full_dilated.py`` trains and caches (``--model`` picks a checkpoint; on a
+fresh clone the shipped ``models/collision_dilated_fcn_thesis.pt``):
 the precision of its Eq. 4.3 map at fixed recalls on the test rooms, where its most confident
 false positives lie, and the AP with the laser's occupied cells ranked first (a what-if, not
 the thesis' method); and, for the navigation check, how many F/T threshold crossings of the
@@ -73,6 +74,9 @@ from canny_twin.scenes.rooms import generate_room, split_seeds
 from canny_twin.studies import collision_maps
 
 SECTIONS = ("heading", "impact", "fusion", "navigation", "oracle", "near_miss")
+#: The thesis-sized dilated FCN of ``fusion`` and ``navigation`` when no ``--model`` is given
+#: and ``runs/`` holds none (``models/``, trained by ``collision_full_dilated.py --ship``).
+SHIPPED_THESIS_MODEL = "collision_dilated_fcn_thesis"
 
 
 def first_collisions(config: CollisionConfig, rooms: int, runs: int, friction: float | None = None):
@@ -314,6 +318,12 @@ def main(argv: list[str] | None = None) -> dict:
     torch.set_num_threads(2)
     out = args.out / "collision_diagnostics.json"
     res: dict = json.loads(out.read_text()) if out.is_file() else {}
+    # each section names the run that made it (the commit at this run's start); a section kept
+    # from a run before this rule says it has no provenance rather than borrowing this one's
+    run_provenance = provenance()
+    for name in SECTIONS:
+        if isinstance(res.get(name), dict):
+            res[name].setdefault("provenance", None)
     root = REPO / "runs" / "collision_data"
     if "oracle" in args.sections:
         res["oracle"] = proxies(("hexagon", "contact"), args.oracle_examples, root, backend)
@@ -344,11 +354,12 @@ def main(argv: list[str] | None = None) -> dict:
         if path is None:
             found = sorted((REPO / "runs/collision_data/full/models").glob("dilated_fcn_e10_*.pt"))
             path = max(found, key=lambda p: p.stat().st_mtime) if found else None
-        if path is None or not path.is_file():
-            raise SystemExit(
-                "no thesis-sized model: run benchmarks/collision_full_dilated.py first or "
-                "pass --model"
-            )
+        if path is None:  # a fresh clone: the shipped thesis-recipe model, checksum verified
+            from canny_twin.data.shipped import verified_file
+
+            path = verified_file(SHIPPED_THESIS_MODEL)
+        if not path.is_file():
+            raise SystemExit(f"no dilated FCN checkpoint at {path}")
         model = fcn.load_checkpoint(path)
         res.pop("model", None)  # each section names the checkpoint it used
         name = str(path.relative_to(REPO)) if path.is_relative_to(REPO) else str(path)
@@ -369,6 +380,8 @@ def main(argv: list[str] | None = None) -> dict:
                 f"navigation: {nav['crossings']} F/T threshold crossings, "
                 f"{nav['touching']} of them touching the room"
             )
-    res["provenance"] = provenance()
+    for name in args.sections:
+        res[name]["provenance"] = run_provenance
+    res["provenance"] = run_provenance  # of the last run, whichever sections it ran
     write_json(out, res)
     return res
