@@ -36,6 +36,17 @@ from canny_twin.data import contact_types as data
 ARROW_SCALE = 0.01  # m per N: a 50 N push draws half a metre
 
 
+def estimate_arrow(percept, origin: np.ndarray, rotation: np.ndarray):
+    """The perceived force as a world arrow (start, vector) ending at the impact point it
+    implies, ARROW_SCALE m/N; None while the percept has no valid point."""
+    point = percept.impact_point
+    if not np.isfinite(point).all():
+        return None
+    tip = origin + rotation @ point
+    force = rotation @ percept.wrench[:3]
+    return tip - ARROW_SCALE * force, ARROW_SCALE * force
+
+
 @dataclass
 class ContactReplaySummary:
     """What a written replay holds."""
@@ -62,12 +73,9 @@ class _Recording:
 
     def step(self, env, percept, info, ft) -> None:
         origin, rotation = self.twin.sensor_frame()
-        arrows = {}
+        arrow = estimate_arrow(percept, origin, rotation)
+        arrows = {} if arrow is None else {"tdnn": arrow}
         point = percept.impact_point
-        if np.isfinite(point).all():
-            tip = origin + rotation @ point
-            force = rotation @ percept.wrench[:3]
-            arrows["tdnn"] = (tip - ARROW_SCALE * force, ARROW_SCALE * force)
         scalars = {
             "force/raw": float(np.linalg.norm(np.asarray(ft, float)[:3])),
             "force/tdnn": percept.force,

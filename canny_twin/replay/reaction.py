@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-ARROW_SCALE = 0.01  # m per N: a 50 N push draws half a metre
+from canny_twin.replay.contact_types import ARROW_SCALE, estimate_arrow
 
 
 @dataclass
@@ -77,15 +77,11 @@ def write_reaction_replay(
             )
             percept = env.percept
             origin, rotation = env.twin.sensor_frame()
-            arrows = {}
+            arrow = estimate_arrow(percept, origin, rotation)
+            arrows = {} if arrow is None else {"tdnn": arrow}
             points, forces = contact_points(env.scene)
             if len(points):
                 arrows["hand"] = (points - ARROW_SCALE * forces, ARROW_SCALE * forces)
-            point = percept.impact_point
-            if np.isfinite(point).all():
-                tip = origin + rotation @ point
-                force = rotation @ percept.wrench[:3]
-                arrows["tdnn"] = (tip - ARROW_SCALE * force, ARROW_SCALE * force)
             scalars = {
                 "force/hand": float(np.linalg.norm(info["hand_force"])),
                 "force/tdnn": percept.force,
