@@ -169,8 +169,9 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
     - ``max_lin_vel``, ``max_ang_vel``: action bounds, m/s and rad/s.
     - ``reaction``: the reaction policy of ``CannyCollision-v0`` (:class:`~canny_twin.envs.
       reaction.ContactReaction`, issue 17 item 2) between the action and the robot, on the
-      TDNN's estimate: comply from a contact's onset, yield to a classified push (v = k F) while
-      it lasts, stop at a classified collision, hand a lean or nothing back to the action.
+      TDNN's estimate: comply from a contact's onset (v = k F), yield to a classified push (the
+      action plus v = k F, Eq. 5.6) while it lasts, stop at a classified collision, hand a lean
+      or nothing back to the action.
       Needs ``motion=True`` (at rest the base holds still).
     - ``render_mode``, ``width``, ``height``, ``camera_name``: as in :class:`CannyEnv`.
 
