@@ -70,6 +70,10 @@ def test_grid_demonstration_takes_diagonal_steps_like_the_real_data(pushed) -> N
     start = hallway.CYCLE1_START_CELLS[1]
     cells = passing.to_grid_path(rec.xy, free=scene.free, start=start, goal=scene.layout.goal_cell)
     assert rec.xy[:, 1].max() - rec.xy[:, 1].min() > 0.5  # it drove at an angle to the grid
+    # the cells the trajectory crosses, before the cut: a staircase of axis steps
+    crossed = passing._free_cells(rec.xy, scene.free)
+    crossed = crossed[np.r_[True, np.abs(np.diff(crossed, axis=0)).sum(axis=1) > 0]]
+    assert _corners(crossed) >= 20
     assert _corners(cells) == 0
     # sideways steps only where the hand moved it faster sideways than forward, as in the real
     # paths (a staircase would add one per lateral cell: about 30 here)
