@@ -94,6 +94,11 @@ class TDNNConfig:
     """w_r / w_c of Eq. 3.31 (the thesis found 4)."""
     mirror: bool = True
     """Augment the training set with its y -> -y mirror image (see :data:`MIRROR`)."""
+    residual: bool = False
+    """Regress the external wrench minus the current F/T reading (the correction the shell's
+    inertia and rocking need) instead of the wrench itself, F_e = p(xi) (F_m + F~_e): a press
+    held still then reads as the reading, whatever the network learned of moving presses. Not
+    in the thesis (Sec. 3.4.2 regresses the wrench); off by default."""
     seed: int = 0
     """Seed of the initialization and the batch order (torch and numpy)."""
     threads: int = 2
@@ -175,10 +180,17 @@ class TrainResult:
     """Wall-clock seconds of the training loop."""
 
 
-def _e_force(model: TDNN, x: torch.Tensor, wrench: FloatArray, scale: torch.Tensor) -> float:
+def _e_force(
+    model: TDNN, x: torch.Tensor, wrench: FloatArray, scale: torch.Tensor, ft: FloatArray | None
+) -> float:
+    """e_||F|| of the network's estimate; ``ft``: the current readings of a residual network
+    (None: it regresses the wrench)."""
     with torch.no_grad():
         reg, logit = model(x)
-        est = (torch.sigmoid(logit)[:, None] * reg * scale).numpy()
+        reg = reg * scale
+        if ft is not None:
+            reg = reg + torch.as_tensor(np.asarray(ft), dtype=reg.dtype)
+        est = (torch.sigmoid(logit)[:, None] * reg).numpy()
     return float(
         np.mean(np.abs(np.linalg.norm(est[:, :3], axis=1) - np.linalg.norm(wrench[:, :3], axis=1)))
     )
@@ -211,10 +223,12 @@ def train_tdnn(
     try:
         x_raw = windows(train.ft, train.imu, train.episode, config)
         wrench, contact = np.asarray(train.wrench), train.contact.astype(bool)
+        reading = np.asarray(train.ft, dtype=np.float64)  # the current sample of each window
         if config.mirror:
             signs = np.tile(np.tile(MIRROR, config.channels // 6), config.memory + 1)
             x_raw = np.concatenate([x_raw, x_raw * signs])
             wrench = np.concatenate([wrench, wrench * MIRROR])
+            reading = np.concatenate([reading, reading * MIRROR])
             contact = np.concatenate([contact, contact])
         mean = x_raw.mean(axis=0)
         std = x_raw.std(axis=0)
@@ -227,7 +241,8 @@ def train_tdnn(
         scale_np = np.maximum(spread, 1e-3) * np.ones(6, dtype=np.float32)
         scale_np = scale_np.astype(np.float32)
         x = torch.from_numpy((x_raw - mean) / std)
-        y = torch.from_numpy((wrench / scale_np).astype(np.float32))
+        target = wrench - reading if config.residual else wrench
+        y = torch.from_numpy((target / scale_np).astype(np.float32))
         c = torch.from_numpy(contact.astype(np.float32))
         scale = torch.from_numpy(scale_np)
         if val is not None:
@@ -266,7 +281,8 @@ def train_tdnn(
             record = {"epoch": float(epoch), "loss": total / len(x)}
             model.eval()
             if val is not None:
-                err = _e_force(model, xv, val.wrench, scale)
+                err = _e_force(model, xv, val.wrench, scale,
+                               val.ft if config.residual else None)  # fmt: skip
                 record["val_e_force"] = err
                 if err < best_err:
                     best_err, best_epoch = err, epoch
@@ -315,6 +331,7 @@ def fold(
         wc=0.5 * w_co,
         bc=np.float64(0.5 * w_co.sum() + sd["cls_out.bias"][0]),
         mean=mean,
+        residual=config.residual,
     )
 
 

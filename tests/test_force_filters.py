@@ -312,3 +312,36 @@ def test_fig3_8_targets_need_every_network_below_kalman_and_the_imu_to_help() ->
     assert not met["fig3_8_every_nn_beats_kalman"]
     assert not met["fig3_8_imu_helps_at_every_memory"]
     assert "fig3_8_every_nn_beats_kalman" not in ff.targets(base)
+
+
+def test_a_residual_tdnn_adds_the_reading_back_in_every_form(tmp_path) -> None:
+    # TDNNConfig.residual: the network regresses wrench - reading; its torch network, the
+    # streaming runtime, the batch form and a saved-and-loaded runtime give the same estimate,
+    # p (F_m + F~_e), and a thesis-form network's runtime file has no residual flag
+    import torch
+
+    from canny_twin.learners.tdnn import TDNNConfig, train_tdnn, windows
+    from canny_twin.robot.perception import TDNNRuntime
+
+    data = _synthetic(300, seed=3)
+    cfg = TDNNConfig(memory=2, hidden=16, head=8, epochs=1, residual=True)
+    net, _ = train_tdnn(data, config=cfg)
+    batch, p = net.filter_sequence(data.ft, data.imu, data.episode)
+    with torch.no_grad():
+        x = torch.from_numpy((windows(data.ft, data.imu, data.episode, cfg) - net.mean) / net.std)
+        reg, logit = net.model(x)
+    torch_est = torch.sigmoid(logit).numpy()[:, None] * (reg.numpy() * net.target_scale + data.ft)
+    np.testing.assert_allclose(batch, torch_est, atol=2e-3)
+    net.runtime.save(tmp_path / "r.npz")
+    back = TDNNRuntime.load(tmp_path / "r.npz")
+    assert back.residual
+    ep = data.episode == data.episode[0]
+    stream = np.array(
+        [back.update(f, i)[0] for f, i in zip(data.ft[ep], data.imu[ep], strict=True)]
+    )
+    np.testing.assert_allclose(stream, batch[ep], atol=2e-3)
+    plain, _ = train_tdnn(data, config=TDNNConfig(memory=2, hidden=16, head=8, epochs=1))
+    plain.runtime.save(tmp_path / "p.npz")
+    with np.load(tmp_path / "p.npz") as f:
+        assert "residual" not in f.files
+    assert not TDNNRuntime.load(tmp_path / "p.npz").residual

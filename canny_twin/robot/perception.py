@@ -82,12 +82,17 @@ class TDNNRuntime:
             the classification layer's pre-activation.
         wc, bc: (head,) and scalar: the classification output on tanh(rows 6..).
         mean: ((n + 1) channels,) the window's means, for the batch form.
+        residual: the network regresses the wrench minus the current reading (the learners'
+            ``TDNNConfig.residual``): the output adds the reading back, p (F_m + F~_e).
     """
 
     name = "nn"
     delay = 0
 
-    def __init__(self, *, memory: int, channels: int, **arrays: np.ndarray) -> None:
+    def __init__(
+        self, *, memory: int, channels: int, residual: bool = False, **arrays: np.ndarray
+    ) -> None:
+        self.residual = bool(residual)
         missing = [k for k in _ARRAYS if k not in arrays]
         if missing:
             raise ValueError(f"TDNNRuntime: missing arrays {missing}")
@@ -166,6 +171,8 @@ class TDNNRuntime:
         np.tanh(t, out=t)
         logit = float(np.dot(self._wc, t)) + self._bc
         p_contact = 1.0 / (1.0 + math.exp(-logit))
+        if self.residual:
+            return (z[:6] + np.asarray(ft, dtype=np.float64)) * p_contact, p_contact
         return z[:6] * p_contact, p_contact
 
     def forward(self, x: NDArray[np.float32]) -> tuple[FloatArray, FloatArray]:
@@ -175,7 +182,11 @@ class TDNNRuntime:
         z = h @ self._wh.T + self._bh
         logit = np.tanh(z[:, 6:]) @ self._wc + self._bc
         p = 1.0 / (1.0 + np.exp(-logit.astype(np.float64)))
-        return z[:, :6].astype(np.float64) * p[:, None], p
+        out = z[:, :6].astype(np.float64)
+        if self.residual:  # the current sample is the window's last, centred
+            last = (self._len - 1) * self.channels
+            out = out + x[:, last : last + 6].astype(np.float64) + self._mean_ch[:6]
+        return out * p[:, None], p
 
     # --- files ----------------------------------------------------------------------------------
     def arrays(self) -> dict[str, np.ndarray]:
@@ -194,6 +205,7 @@ class TDNNRuntime:
             "format": np.array(RUNTIME_FORMAT),
             "memory": np.int64(self.memory),
             "channels": np.int64(self.channels),
+            **({"residual": np.int64(1)} if self.residual else {}),  # absent: the thesis' form
             **self.arrays(),
         }
         # np.savez stamps each member with the clock; a fixed stamp makes the bytes a function
@@ -226,6 +238,7 @@ class TDNNRuntime:
             return cls(
                 memory=int(payload.pop("memory")),
                 channels=int(payload.pop("channels")),
+                residual=bool(payload.pop("residual", 0)),
                 **{k: v for k, v in payload.items() if k != "format"},
             )
         except KeyError as err:

@@ -117,6 +117,11 @@ class Args:
     ship_sweep: bool = False
     """Publish the Fig. 3.8 sweep's networks to ``models/`` (``force_tdnn_sweep_n<n>_<imu|
     noimu>``, with manifests): the main job evaluates them on fresh test data."""
+    residual: bool = False
+    """Train the TDNN on the wrench minus the reading (``TDNNConfig.residual``, not in the
+    thesis) and write ``force_filters_residual.json`` with the network's reading of steady
+    presses beside Table 3.3; no sweep, plots, replay or shipping (a comparison, not the
+    chapter's run)."""
     export_runtime: bool = False
     """Only derive ``models/force_tdnn_runtime.npz`` (the environments' contact perception,
     :mod:`canny_twin.robot.perception`) from the shipped ``force_tdnn`` checkpoint, and exit."""
@@ -147,6 +152,7 @@ class Args:
             replay=self.replay,
             replay_seconds=self.replay_seconds,
             ship=self.ship,
+            residual=self.residual,
             ship_sweep=self.ship_sweep,
             export_runtime=self.export_runtime,
         )
@@ -249,15 +255,15 @@ def _fit_kalman(args: Args, train: ForceSet, res: dict):
 
 def _train_nn(args: Args, train: ForceSet, val: ForceSet, res: dict):
     """The TDNN (Sec. 3.4.2), its training time and update time; its checkpoint in results."""
-    config = TDNNConfig(epochs=args.epochs, seed=args.seed)
+    config = TDNNConfig(epochs=args.epochs, seed=args.seed, residual=args.residual)
     nn_filter, info = train_tdnn(train, val, config)
     res["tdnn_train_s"] = info.train_s
     res["tdnn_train_s_per_epoch"] = info.train_s / max(1, config.epochs)
     res["tdnn_best_epoch"] = info.best_epoch
     res["tdnn_update_us"] = _time_update(nn_filter, train)
     args.results_dir.mkdir(parents=True, exist_ok=True)
-    save_checkpoint(nn_filter, args.results_dir / "force_filters_tdnn.pt",
-                    train_s=info.train_s)  # fmt: skip
+    name = "force_filters_residual_tdnn.pt" if args.residual else "force_filters_tdnn.pt"
+    save_checkpoint(nn_filter, args.results_dir / name, train_s=info.train_s)
     print(f"tdnn: {info.train_s:.1f} s training, best epoch {info.best_epoch}, "
           f"update {res['tdnn_update_us']:.1f} us")  # fmt: skip
     return nn_filter
@@ -381,6 +387,8 @@ def run(args: Args, write_replay=None) -> dict:
     args = args.resolved()
     if args.export_runtime:
         return {"runtime_manifest": str(ship_runtime())}
+    if args.residual and (args.ship or args.ship_sweep):
+        raise ValueError("--residual is a comparison: it ships nothing (drop --ship/--ship-sweep)")
     res: dict = {"quick": args.quick, "seed": args.seed, "scale": args.scale}
     data_dir, res["generation_s"], res["data_source"] = generate(args)
     print(f"suite in {data_dir} ({res['data_source']}): {res['generation_s']:.1f} s")
@@ -393,9 +401,15 @@ def run(args: Args, write_replay=None) -> dict:
     filters = {"unfiltered": Unfiltered(), "lowpass": lowpass, "kalman": kalman, "nn": nn_filter}
     res["kalman_update_us"] = _time_update(kalman, train)
     preds_by_floor = _evaluate_floors(filters, kalman_noimu, sets, res)
-    res["fig3_8"] = _memory_sweep(args, data_dir)
+    if args.residual:  # what the network makes of a press held still (issue 17's hands)
+        from canny_twin.studies.whole_body import steady_press_reading
+
+        res["residual"] = True
+        res["steady_press"] = steady_press_reading(nn_filter.runtime)
+    else:
+        res["fig3_8"] = _memory_sweep(args, data_dir)
     res["targets"] = targets(res)
-    if args.replay is not None and write_replay is not None:
+    if args.replay is not None and write_replay is not None and not args.residual:
         # a fresh episode (seed not in the suite); resets the filters
         args.replay.parent.mkdir(parents=True, exist_ok=True)
         summary = write_replay(
@@ -408,10 +422,11 @@ def run(args: Args, write_replay=None) -> dict:
               f"with contact)")  # fmt: skip
     res["provenance"] = provenance()
     res["data_dir"] = str(data_dir)
-    _write_json(args.results_dir / "force_filters.json", res)
+    name = "force_filters_residual.json" if args.residual else "force_filters.json"
+    _write_json(args.results_dir / name, res)
     if args.ship:
         ship(res, args.results_dir / "force_filters_tdnn.pt", args)
-    if args.fig:
+    if args.fig and not args.residual:
         _plots(args.results_dir, res, sets, preds_by_floor, filters)
     _print_table(res)
     return res
