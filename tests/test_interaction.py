@@ -155,3 +155,19 @@ def test_a_pass_does_not_depend_on_the_passes_before_it() -> None:
     for rec in (again, fresh):
         assert rec.pushes == first.pushes
         np.testing.assert_array_equal(rec.xy, first.xy)
+
+
+def test_a_contact_perception_source_is_the_tdnn_source_on_its_runtime() -> None:
+    # ForceFeedback takes a ContactPerception on any estimator as "tdnn" takes the shipped one
+    # (the gate and the start from the reading at rest included): on the shipped runtime both
+    # drive the same pass, sample for sample
+    from canny_twin.robot.perception import ContactPerception, TDNNRuntime
+
+    lay = hallway.layout()
+    scene = passing.HallwayScene(lay, [PERSON])
+    path = np.stack([hallway.cell_centre(hallway.CYCLE1_START_CELLS[1]), lay.goal_xy])
+    a = passing.run_pass(scene, path, force_source="tdnn", max_time=8.0)
+    own = ContactPerception(TDNNRuntime.shipped())
+    b = passing.run_pass(scene, path, force_source=own, max_time=8.0)
+    assert a.pushes >= 1  # the hand pressed within the 8 s
+    np.testing.assert_array_equal(a.xy, b.xy)

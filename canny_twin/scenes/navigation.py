@@ -24,6 +24,8 @@ The interaction force comes from a selectable source (:func:`force_source`):
   of a base that yields and brakes between pushes out of v_c = k F (ungated, that loop ran away);
 * ``"ft"``: the F/T reading, rotated into the world plane, with the shell's inertial force
   compensated from the IMU, low-passed and with a dead band (:class:`FtForceFilter`);
+* a :class:`~canny_twin.robot.perception.ContactPerception` on another estimator (e.g. a TDNN
+  runtime trained another way): used as ``"tdnn"`` uses the shipped one, gate and all;
 * any object with ``update(ft, imu) -> (wrench, p)`` (a force filter of ``canny_twin.learners``:
   the external wrench in the sensor frame and the impact point), or a callable returning the
   planar world force directly.
@@ -199,6 +201,10 @@ class ForceFeedback:
     gain: float = FORCE_GAIN
 
     def __post_init__(self) -> None:
+        if isinstance(self.source, ContactPerception):  # as "tdnn", on its own estimator
+            self._ft = self._contact = None
+            self._perception = self.source
+            return
         if isinstance(self.source, str):
             if self.source not in FORCE_SOURCES:
                 raise ValueError(

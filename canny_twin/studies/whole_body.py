@@ -378,8 +378,12 @@ def table4_1_section(
 # --- push following -------------------------------------------------------------------------------
 
 
-def push_section(participants: int, seed: int, backend: Backend, log=print) -> dict:
-    """The chapter 5 twin study per force source, the same participants and seeds."""
+def push_section(
+    participants: int, seed: int, backend: Backend, log=print, tdnn_runtime: Path | None = None
+) -> dict:
+    """The chapter 5 twin study per force source, the same participants and seeds;
+    ``tdnn_runtime``: a TDNN runtime (.npz) the ``"tdnn"`` source perceives with instead of the
+    shipped one (e.g. ``TDNNConfig.residual``'s)."""
     from canny_twin.scenes import hallway, passing
     from canny_twin.scenes import people as people_model
     from canny_twin.studies.interaction import combined_irl
@@ -389,7 +393,13 @@ def push_section(participants: int, seed: int, backend: Backend, log=print) -> d
     out: dict = {"participants": participants}
     for source in FORCE_SOURCES:
         t0 = time.perf_counter()
-        jobs = [(p, population[0], seed + k, 20, 500, source) for k, p in enumerate(population)]
+        force = source
+        if source == "tdnn" and tdnn_runtime is not None:
+            from canny_twin.robot.perception import ContactPerception, TDNNRuntime
+
+            force = ContactPerception(TDNNRuntime.load(tdnn_runtime))
+            out["tdnn_runtime"] = str(tdnn_runtime)
+        jobs = [(p, population[0], seed + k, 20, 500, force) for k, p in enumerate(population)]
         done = dict(run_shards(twin_participant, jobs, backend))
         results = [done[k] for k in range(len(jobs))]
         errors = [r.learned_min_dist - r.participant.preferred_distance_m for r in results]
@@ -630,6 +640,11 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--data", type=Path, default=REPO / "runs" / "collision_data")
     parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument(
+        "--tdnn-runtime", type=Path, default=None,
+        help="the push section's 'tdnn' source perceives with this TDNN runtime (.npz) instead "
+        "of the shipped one; results go to whole_body_<its name>.json",
+    )  # fmt: skip
     add_backend_arguments(parser)
     args = parser.parse_args(argv)
     budgets = dict(QUICK if args.quick else FULL)
@@ -640,6 +655,11 @@ def main(argv: list[str] | None = None) -> dict:
         parser.error("--episodes >= 1, --seconds > 0, --examples >= 100")
     if budgets["epochs"] < 1 or not 1 <= budgets["participants"] <= 13:
         parser.error("--epochs >= 1, 1 <= --participants <= 13")
+    if args.tdnn_runtime is not None:
+        if set(args.sections) != {"push"}:
+            parser.error("--tdnn-runtime goes with --sections push only")
+        if not args.tdnn_runtime.is_file():
+            parser.error(f"--tdnn-runtime: no file {args.tdnn_runtime}")
     backend = backend_from_args(parser, args)
     start = time.perf_counter()
     # the code this process runs is the code at its start: each section names that commit, not
@@ -668,11 +688,14 @@ def main(argv: list[str] | None = None) -> dict:
                 **(MOVING_QUICK if args.quick else MOVING_FULL),
             )
         else:
-            res[section] = push_section(budgets["participants"], args.seed, backend)
+            res[section] = push_section(budgets["participants"], args.seed, backend,
+                                        tdnn_runtime=args.tdnn_runtime)  # fmt: skip
         res["stages"][section] = {"wall_s": time.perf_counter() - t0}
         res[section]["provenance"] = run_provenance
         print(f"[{section}] done in {res['stages'][section]['wall_s']:.0f} s", flush=True)
     name = "whole_body_quick.json" if args.quick else "whole_body.json"
+    if args.tdnn_runtime is not None:  # a comparison: never the study's own file
+        name = f"whole_body_{args.tdnn_runtime.stem}.json"
     target = args.out / name
     if set(args.sections) != set(SECTIONS) and target.exists():
         # a run of some sections keeps the others' last results, each with its own provenance
