@@ -51,7 +51,7 @@ from canny_twin.learners.force_metrics import (
 from canny_twin.learners.kalman import fit_noise, identify_mount, record_step_responses
 from canny_twin.learners.lowpass import grid_search_lowpass
 from canny_twin.learners.tdnn import TDNNConfig, save_checkpoint, train_tdnn
-from canny_twin.provenance import provenance
+from canny_twin.provenance import REPO, provenance
 from canny_twin.robot import constants as C
 
 METHODS = ("unfiltered", "lowpass", "kalman", "nn")
@@ -120,8 +120,9 @@ class Args:
     residual: bool = False
     """Train the TDNN on the wrench minus the reading (``TDNNConfig.residual``, not in the
     thesis) and write ``force_filters_residual.json`` with the network's reading of steady
-    presses beside Table 3.3; no sweep, plots, replay or shipping (a comparison, not the
-    chapter's run)."""
+    presses beside Table 3.3, and its runtime to ``runs/force_filters/tdnn_residual.npz`` (for
+    ``whole_body.py --sections push --tdnn-runtime``); no sweep, plots, replay or shipping (a
+    comparison, not the chapter's run)."""
     export_runtime: bool = False
     """Only derive ``models/force_tdnn_runtime.npz`` (the environments' contact perception,
     :mod:`canny_twin.robot.perception`) from the shipped ``force_tdnn`` checkpoint, and exit."""
@@ -264,6 +265,11 @@ def _train_nn(args: Args, train: ForceSet, val: ForceSet, res: dict):
     args.results_dir.mkdir(parents=True, exist_ok=True)
     name = "force_filters_residual_tdnn.pt" if args.residual else "force_filters_tdnn.pt"
     save_checkpoint(nn_filter, args.results_dir / name, train_s=info.train_s)
+    if args.residual:  # its runtime, for whole_body.py --sections push --tdnn-runtime
+        from canny_twin.learners.tdnn import export_runtime
+
+        runtime = export_runtime(nn_filter, RESIDUAL_RUNTIME)
+        res["runtime"] = str(runtime.relative_to(REPO) if runtime.is_relative_to(REPO) else runtime)
     print(f"tdnn: {info.train_s:.1f} s training, best epoch {info.best_epoch}, "
           f"update {res['tdnn_update_us']:.1f} us")  # fmt: skip
     return nn_filter
@@ -325,6 +331,8 @@ SWEEP_SHIP_COMMAND = (
 
 
 SWEEP_SETS = ("vinyl_motion_train", "vinyl_motion_val", "vinyl_motion_test")
+#: Where ``--residual`` writes its network's runtime (not shipped: a comparison).
+RESIDUAL_RUNTIME = REPO / "runs" / "force_filters" / "tdnn_residual.npz"
 
 
 def _memory_sweep(args: Args, data_dir: Path) -> dict:
