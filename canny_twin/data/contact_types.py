@@ -73,7 +73,7 @@ from canny_twin.robot.contact_events import (  # noqa: F401  (the dataset's name
     channels,
     onsets,
 )
-from canny_twin.robot.perception import ContactPerception
+from canny_twin.robot.perception import ContactPerception, TDNNRuntime
 from canny_twin.scenes.force_stick import PressConfig
 from canny_twin.scenes.rooms import split_seeds
 
@@ -121,6 +121,9 @@ class ContactTypesConfig:
     seconds: float = 20.0
     """Length of a push, lean or nothing episode, s (a collision drive runs at most
     COLLISION_SECONDS of it and ends 2 s after its first contact)."""
+    tdnn_runtime: str | None = None
+    """A TDNN runtime (.npz) the robot perceives with instead of the shipped one (a comparison,
+    e.g. ``TDNNConfig.residual``'s); None, the default, leaves the stored config as before."""
 
     def __post_init__(self) -> None:
         if not (isinstance(self.episodes, int) and self.episodes >= 2):
@@ -129,7 +132,10 @@ class ContactTypesConfig:
             raise ValueError(f"seconds must be in (0, 120], got {self.seconds!r}")
 
     def to_json(self) -> str:
-        return json.dumps(dataclasses.asdict(self), sort_keys=True)
+        d = dataclasses.asdict(self)
+        if d["tdnn_runtime"] is None:  # the shipped TDNN: the files' bytes stay what they were
+            del d["tdnn_runtime"]
+        return json.dumps(d, sort_keys=True)
 
 
 # --- events (pure) ------------------------------------------------------------------------------
@@ -184,7 +190,9 @@ def episode(job: tuple, observer=None) -> tuple[np.ndarray, np.ndarray, list[int
 
     kind, split, index, seed, config = job
     rng = _policy_rng(seed)
-    perception = ContactPerception("tdnn")
+    perception = ContactPerception(
+        "tdnn" if config.tdnn_runtime is None else TDNNRuntime.load(config.tdnn_runtime)
+    )
     rows: dict[str, list] = {"est": [], "p": [], "raw": [], "imu": [], "twist": [], "contact": []}
 
     def record(env, ft, acc, gyro, twist, info) -> None:

@@ -95,11 +95,16 @@ def _pct(value: float | None) -> str:
 
 
 def run(*, episodes: int, seed: int, data_dir: Path, out: Path, backend, quick: bool,
-        log=print) -> dict:  # fmt: skip
-    """Generate (or reuse) the dataset, train both classifiers, score them on the test split."""
+        log=print, tdnn_runtime: Path | None = None) -> dict:  # fmt: skip
+    """Generate (or reuse) the dataset, train both classifiers, score them on the test split;
+    ``tdnn_runtime``: the robot perceives with that TDNN runtime instead of the shipped one (a
+    comparison: its own dataset folder and ``contact_types_<its name>.json``)."""
     t0 = time.perf_counter()
-    config = data.ContactTypesConfig(episodes=episodes)
+    runtime = None if tdnn_runtime is None else str(Path(tdnn_runtime).resolve())
+    config = data.ContactTypesConfig(episodes=episodes, tdnn_runtime=runtime)
     folder = data_dir / f"seed{seed}_episodes{episodes}"
+    if tdnn_runtime is not None:
+        folder = folder.with_name(f"{folder.name}_{Path(tdnn_runtime).stem}")
     path = folder / "contact_types.h5"
     if path.is_file() and (folder / "manifest.json").is_file():
         try:
@@ -141,6 +146,9 @@ def run(*, episodes: int, seed: int, data_dir: Path, out: Path, backend, quick: 
     res["targets"] = targets(res)
     out.mkdir(parents=True, exist_ok=True)
     stem = "contact_types_quick" if quick else "contact_types"
+    if tdnn_runtime is not None:
+        stem = f"{stem}_{Path(tdnn_runtime).stem}"
+        res["tdnn_runtime"] = str(tdnn_runtime)
     _plot(out / f"{stem}_confusion.png", res)
     res["plot"] = f"{stem}_confusion.png"
     res["wall_s"] = time.perf_counter() - t0
@@ -256,6 +264,11 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument(
         "--ship", action="store_true", help=f"publish the network to models/{SHIPPED}.pt"
     )
+    parser.add_argument(
+        "--tdnn-runtime", type=Path, default=None,
+        help="perceive with this TDNN runtime (.npz) instead of the shipped one (a comparison: "
+        "contact_types_<its name>.json, nothing shipped)",
+    )  # fmt: skip
     runtime_help = f"only derive models/{RUNTIME}.npz from the shipped network"
     parser.add_argument("--export-runtime", action="store_true", help=runtime_help)
     add_backend_arguments(parser)
@@ -266,8 +279,11 @@ def main(argv: list[str] | None = None) -> dict:
     episodes = args.episodes or (QUICK_EPISODES if args.quick else FULL_EPISODES)
     if episodes < 2 or args.seed < 0:
         parser.error("--episodes >= 2, --seed >= 0")
+    if args.tdnn_runtime is not None and (args.ship or not args.tdnn_runtime.is_file()):
+        parser.error("--tdnn-runtime: an existing .npz, and a comparison only (no --ship)")
     res = run(episodes=episodes, seed=args.seed, data_dir=args.data, out=args.out,
-              backend=backend_from_args(parser, args), quick=args.quick)  # fmt: skip
+              backend=backend_from_args(parser, args), quick=args.quick,
+              tdnn_runtime=args.tdnn_runtime)  # fmt: skip
     for key, ok in res["targets"].items():
         print(f"  {key}: {'met' if ok else 'MISSED'}")
     print(f"wrote {args.out} ({res['wall_s']:.0f} s)")
