@@ -150,3 +150,15 @@ def test_the_replay_shows_each_event_with_its_verdict_and_the_estimate_at_its_im
     with pytest.raises(ValueError, match="kind must be one of"):
         write_contact_replay(tmp_path / "x.rrd", "hug")
     assert not (tmp_path / "x.rrd").exists()
+
+
+def test_the_default_config_is_stored_as_before_and_a_runtime_is_named() -> None:
+    # the shipped TDNN's datasets keep their stored config (and so their bytes); a comparison
+    # on another TDNN runtime names it in the config its files store
+    import json
+
+    from canny_twin.data.contact_types import ContactTypesConfig
+
+    assert json.loads(ContactTypesConfig().to_json()) == {"episodes": 60, "seconds": 20.0}
+    other = json.loads(ContactTypesConfig(tdnn_runtime="/x/r.npz").to_json())
+    assert other["tdnn_runtime"] == "/x/r.npz"
