@@ -9,7 +9,7 @@ from gymnasium import spaces
 
 from canny_twin.checks import require_real
 from canny_twin.envs.base import CannyEnv
-from canny_twin.envs.reaction import make_reaction
+from canny_twin.envs.reaction import ContactReaction, make_reaction
 from canny_twin.robot import constants as C
 from canny_twin.robot.perception import DEFAULT_ESTIMATOR, ContactPerception
 from canny_twin.robot.sensors import (
@@ -100,7 +100,7 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         noise: SensorNoise | None = None,
         camera_name: str | None = "overhead",
         perception: str | ExternalForceEstimator = DEFAULT_ESTIMATOR,
-        reaction: bool = False,
+        reaction: bool | ContactReaction = False,
         **kwargs: Any,
     ) -> None:
         if reaction is True and perception != "tdnn":

@@ -17,7 +17,7 @@ from gymnasium import spaces
 
 from canny_twin.checks import require_bool, require_instance
 from canny_twin.envs.base import DEFAULT_SIZE, CannyEnv
-from canny_twin.envs.reaction import make_reaction
+from canny_twin.envs.reaction import ContactReaction, make_reaction
 from canny_twin.robot import constants as C
 from canny_twin.robot.floors import Floor
 from canny_twin.robot.model import build_spec
@@ -190,7 +190,7 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
         no_contact_point: float = 0.0,
         max_lin_vel: float = C.TELEOP_MAX_LIN_VEL,
         max_ang_vel: float = C.TELEOP_MAX_ANG_VEL,
-        reaction: bool = False,
+        reaction: bool | ContactReaction = False,
         render_mode: str | None = None,
         width: int = DEFAULT_SIZE,
         height: int = DEFAULT_SIZE,

@@ -12,12 +12,12 @@ from gymnasium import spaces
 
 from canny_twin.checks import require_real
 from canny_twin.envs.base import DEFAULT_SIZE, CannyEnv
-from canny_twin.envs.reaction import make_reaction
+from canny_twin.envs.reaction import ContactReaction, make_reaction
 from canny_twin.robot import constants as C
 from canny_twin.robot.floors import Floor
 from canny_twin.robot.kinematics import world_to_body
-from canny_twin.robot.perception import ContactPerception
-from canny_twin.robot.sensors import SensorNoise
+from canny_twin.robot.perception import DEFAULT_ESTIMATOR, ContactPerception
+from canny_twin.robot.sensors import ExternalForceEstimator, SensorNoise
 from canny_twin.robot.twin import CannyTwin
 from canny_twin.scenes import hallway, walkers
 from canny_twin.scenes.navigation import FORCE_GAIN, ForceFeedback, ForceSource
@@ -117,7 +117,11 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
       the robot: on the TDNN's estimate, comply from an event's onset, yield to a classified push,
       stop at a classified collision (the episode ends), hand a lean or nothing back to the
       action; it replaces the study's own v_c = k F. ``info`` then also holds
-      ``reaction_mode``, ``contact_type`` and ``collision_mark``.
+      ``reaction_mode``, ``contact_type`` and ``collision_mark``. A
+      :class:`~canny_twin.envs.reaction.ContactReaction` instance is used as given (another
+      classifier runtime).
+    - ``perception``: what the reaction perceives with, ``"tdnn"`` (the shipped TDNN) or any
+      estimator (e.g. another TDNN runtime); unused without ``reaction``.
     - ``floor``: floor preset or :class:`Floor`; ``noise``: sensor noise model.
     - ``force_source``: ``"ft"`` (filtered F/T reading), ``"contact"`` (ground truth) or a filter
       with ``update(ft, imu) -> (wrench, p)`` (:mod:`canny_twin.scenes.navigation`).
@@ -140,7 +144,8 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         n_people: int = 1,
         obstacle: bool = False,
         walk: str | None = None,
-        reaction: bool = False,
+        reaction: bool | ContactReaction = False,
+        perception: str | ExternalForceEstimator = DEFAULT_ESTIMATOR,
         floor: str | Floor = "vinyl",
         noise: SensorNoise | None = None,
         force_source: ForceSource = "ft",
@@ -171,7 +176,10 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         # the reaction yields to a push itself (v = k F on the TDNN's estimate, the perception its
         # classifier was trained on): the study's own v_c = k F is then off
         self.reaction = make_reaction("CannyPushEnv", reaction, gain=force_gain)
-        self.perception = ContactPerception("tdnn") if reaction else None
+        try:
+            self.perception = ContactPerception(perception) if self.reaction else None
+        except (TypeError, ValueError) as err:
+            raise type(err)(f"CannyPushEnv: {err}") from None
         self.percept = None  # with the reaction: the perception of the last step
         if walk is not None and walk not in (*walkers.WALK_KINDS, "mixed"):
             raise ValueError(f"walk must be None, 'mixed' or one of {walkers.WALK_KINDS}, got "

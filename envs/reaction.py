@@ -45,10 +45,15 @@ MODES = ("drive", "comply", "yield", "stopped")
 
 
 def make_reaction(owner: str, reaction: object, **kwargs) -> ContactReaction | None:
-    """The reaction an environment's ``reaction`` argument asks for (None for False); anything
-    but a bool raises, naming ``owner``."""
+    """The reaction an environment's ``reaction`` argument asks for: None for False, the
+    shipped classifier's for True (``kwargs`` its fields), a given :class:`ContactReaction`
+    itself (e.g. on another classifier runtime); anything else raises, naming ``owner``."""
+    if isinstance(reaction, ContactReaction):
+        return reaction
     if not isinstance(reaction, bool):
-        raise TypeError(f"{owner}: reaction must be True or False, got {reaction!r}")
+        raise TypeError(
+            f"{owner}: reaction must be True, False or a ContactReaction, got {reaction!r}"
+        )
     return ContactReaction(**kwargs) if reaction else None
 
 

@@ -98,7 +98,7 @@ def test_spinning_in_place_is_not_stopped() -> None:
 
 
 def test_bad_reaction_arguments_are_refused() -> None:
-    with pytest.raises(TypeError, match="reaction must be True or False"):
+    with pytest.raises(TypeError, match="reaction must be True, False or a ContactReaction"):
         gym.make("CannyCollision-v0", reaction="yes")
     with pytest.raises(ValueError, match="needs perception='tdnn'"):
         gym.make("CannyCollision-v0", reaction=True, perception="raw")
@@ -120,7 +120,7 @@ def test_the_push_env_s_reaction_yields_to_a_person_and_never_stops() -> None:
             break
     assert info["pushes"] >= 1 and "push" in kinds and "collision" not in kinds
     assert "comply" in modes and "stopped" not in modes
-    with pytest.raises(TypeError, match="reaction must be True or False"):
+    with pytest.raises(TypeError, match="reaction must be True, False or a ContactReaction"):
         gym.make("CannyPush-v0", reaction=1)
     env.close()
 
@@ -149,5 +149,30 @@ def test_the_force_env_s_reaction_yields_along_the_stick_s_push() -> None:
     env.close()
     with pytest.raises(ValueError, match="needs motion=True"):
         gym.make("CannyForce-v0", reaction=True, motion=False)
-    with pytest.raises(TypeError, match="reaction must be True or False"):
+    with pytest.raises(TypeError, match="reaction must be True, False or a ContactReaction"):
         gym.make("CannyForce-v0", reaction="on")
+
+
+def test_the_push_env_s_reaction_runs_on_given_runtimes_as_on_the_shipped_ones() -> None:
+    # CannyPush-v0 takes the reaction's perception and a ContactReaction on any runtimes: on the
+    # shipped ones, given explicitly, the episode is the default reaction's, step for step
+    from canny_twin.model_store import verified_file
+    from canny_twin.robot.perception import TDNNRuntime
+
+    runtime = ce.ContactTypeRuntime.load(verified_file("contact_type_runtime"))
+    given = gym.make("CannyPush-v0", participant=0, perception=TDNNRuntime.shipped(),
+                     reaction=ContactReaction(runtime=runtime))  # fmt: skip
+    default = gym.make("CannyPush-v0", participant=0, reaction=True)
+    a, _ = given.reset(seed=3)
+    b, _ = default.reset(seed=3)
+    kinds = []
+    for _ in range(400):
+        action = np.array([0.4, 0.0, 0.0], np.float32)
+        a, *_, info_a = given.step(action)
+        b, *_, info_b = default.step(action)
+        np.testing.assert_array_equal(a, b)
+        assert info_a["reaction_mode"] == info_b["reaction_mode"]
+        kinds += [info_a["contact_type"]] if info_a["contact_type"] else []
+    assert kinds  # the hand pressed: the runtimes were used
+    with pytest.raises(ValueError, match="CannyPushEnv"):
+        gym.make("CannyPush-v0", reaction=True, perception="no such estimator")

@@ -135,6 +135,8 @@ def run(*, episodes: int, seed: int, data_dir: Path, out: Path, backend, quick: 
                        "train_s": time.perf_counter() - t2}  # fmt: skip
     res["training_s"] = time.perf_counter() - t1
     ct.save_checkpoint(net, folder / "contact_type_net.pt")
+    if tdnn_runtime is not None:  # for whole_body.py --sections reaction_push --contact-runtime
+        res["runtime"] = str(ct.export_runtime(net, folder / "contact_type_runtime.npz"))
     for name in ("net", "boosting"):
         r = res[name]
         log(f"{name:8s}: accuracy {r['accuracy']:.3f}, push as collision "

@@ -529,15 +529,24 @@ def reaction_push_episode(env, seed: int) -> dict:
     }
 
 
-def reaction_push_participant(job: tuple[int, int, int]) -> dict:
+def reaction_push_participant(job: tuple) -> dict:
     """A shard: participant ``index``'s episodes with the study's v_c = k F on the F/T path and
-    with the reaction policy (the same seeds, so the same start offsets)."""
+    with the reaction policy (the same seeds, so the same start offsets). The job:
+    ``(index, seed, episodes)``, optionally followed by a TDNN runtime and a contact-type
+    runtime (.npz paths) the reaction perceives and classifies with instead of the shipped."""
     from canny_twin.envs.push import CannyPushEnv
+    from canny_twin.envs.reaction import ContactReaction
+    from canny_twin.robot.contact_events import ContactTypeRuntime
+    from canny_twin.robot.perception import DEFAULT_ESTIMATOR, TDNNRuntime
 
-    index, seed, episodes = job
+    index, seed, episodes, *runtimes = job
+    tdnn, classifier = (runtimes + [None, None])[:2]
+    perception = DEFAULT_ESTIMATOR if tdnn is None else TDNNRuntime.load(tdnn)
     out: dict = {}
     for name, reaction in (("study", False), ("reaction", True)):
-        env = CannyPushEnv(participant=index, reaction=reaction)
+        if reaction and classifier is not None:
+            reaction = ContactReaction(runtime=ContactTypeRuntime.load(classifier))
+        env = CannyPushEnv(participant=index, reaction=reaction, perception=perception)
         out[name] = [reaction_push_episode(env, seed + 1000 * index + e) for e in range(episodes)]
         env.close()
     return out
@@ -564,14 +573,22 @@ def reaction_push_summary(episodes: list[dict]) -> dict:
     }
 
 
-def reaction_push_section(participants: int, seed: int, backend: Backend, log=print) -> dict:
+def reaction_push_section(
+    participants: int, seed: int, backend: Backend, log=print,
+    tdnn_runtime: Path | None = None, contact_runtime: Path | None = None,
+) -> dict:  # fmt: skip
     """The reaction policy in ``CannyPush-v0`` against the study's own push following, per
     participant on the same seeds: the people's hands are the only contacts, so every event the
-    reaction takes for a collision stops the robot in front of a person."""
-    jobs = [(k, seed, REACTION_PUSH_EPISODES) for k in range(participants)]
+    reaction takes for a collision stops the robot in front of a person. ``tdnn_runtime`` and
+    ``contact_runtime``: what the reaction perceives and classifies with instead of the
+    shipped TDNN and classifier."""
+    extra = [str(tdnn_runtime) if tdnn_runtime else None,
+             str(contact_runtime) if contact_runtime else None]  # fmt: skip
+    jobs = [(k, seed, REACTION_PUSH_EPISODES, *extra) for k in range(participants)]
     done = dict(run_shards(reaction_push_participant, jobs, backend))
     runs = [done[k] for k in range(len(jobs))]
-    out: dict = {"participants": participants, "episodes_per_participant": REACTION_PUSH_EPISODES}
+    out: dict = {"participants": participants, "episodes_per_participant": REACTION_PUSH_EPISODES,
+                 "tdnn_runtime": extra[0], "contact_runtime": extra[1]}  # fmt: skip
     for name in ("study", "reaction"):
         out[name] = summary = reaction_push_summary([e for r in runs for e in r[name]])
         log(
@@ -642,8 +659,13 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument(
         "--tdnn-runtime", type=Path, default=None,
-        help="the push section's 'tdnn' source perceives with this TDNN runtime (.npz) instead "
-        "of the shipped one; results go to whole_body_<its name>.json",
+        help="the push section's 'tdnn' source and reaction_push's reaction perceive with this "
+        "TDNN runtime (.npz) instead of the shipped one; results go to whole_body_<its name>.json",
+    )  # fmt: skip
+    parser.add_argument(
+        "--contact-runtime", type=Path, default=None,
+        help="with --tdnn-runtime: reaction_push's reaction classifies with this contact-type "
+        "runtime (.npz) instead of the shipped one",
     )  # fmt: skip
     add_backend_arguments(parser)
     args = parser.parse_args(argv)
@@ -656,10 +678,13 @@ def main(argv: list[str] | None = None) -> dict:
     if budgets["epochs"] < 1 or not 1 <= budgets["participants"] <= 13:
         parser.error("--epochs >= 1, 1 <= --participants <= 13")
     if args.tdnn_runtime is not None:
-        if set(args.sections) != {"push"}:
-            parser.error("--tdnn-runtime goes with --sections push only")
-        if not args.tdnn_runtime.is_file():
-            parser.error(f"--tdnn-runtime: no file {args.tdnn_runtime}")
+        if not set(args.sections) <= {"push", "reaction_push"}:
+            parser.error("--tdnn-runtime goes with --sections push and/or reaction_push only")
+        for path in (args.tdnn_runtime, args.contact_runtime):
+            if path is not None and not path.is_file():
+                parser.error(f"no file {path}")
+    elif args.contact_runtime is not None:
+        parser.error("--contact-runtime needs --tdnn-runtime (the classifier's perception)")
     backend = backend_from_args(parser, args)
     start = time.perf_counter()
     # the code this process runs is the code at its start: each section names that commit, not
@@ -679,7 +704,10 @@ def main(argv: list[str] | None = None) -> dict:
         elif section == "reaction":
             res[section] = reaction_section(budgets["episodes"], budgets["seconds"], args.seed)
         elif section == "reaction_push":
-            res[section] = reaction_push_section(budgets["participants"], args.seed, backend)
+            res[section] = reaction_push_section(
+                budgets["participants"], args.seed, backend,
+                tdnn_runtime=args.tdnn_runtime, contact_runtime=args.contact_runtime,
+            )  # fmt: skip
         elif section == "moving":
             res[section] = moving_section(
                 budgets["participants"],
