@@ -69,11 +69,14 @@ class ReactionEvent:
 @dataclass
 class ContactReaction:
     """See the module docstring. ``runtime``: the classifier (default: the shipped one,
-    checksum verified); ``gain``: k of v = k F, s/kg."""
+    checksum verified); ``gain``: k of v = k F, s/kg; ``comply_on_action``: while an event is
+    not yet classified, add v = k F to the action (Eq. 5.6) instead of suspending it (what a
+    navigating robot does for a push; into an obstacle it drives on for the window)."""
 
     runtime: ContactTypeRuntime | None = None
     gain: float = FORCE_GAIN
     events: list[ReactionEvent] = field(default_factory=list)
+    comply_on_action: bool = False
 
     def __post_init__(self) -> None:
         if self.runtime is None:
@@ -121,7 +124,7 @@ class ContactReaction:
             return np.zeros(3)
         v = np.clip(self.gain * self._force_world, -C.TELEOP_MAX_LIN_VEL, C.TELEOP_MAX_LIN_VEL)
         vx, vy = world_to_body(v, yaw)
-        if self.mode == "comply":  # not classified yet: the action suspended
+        if self.mode == "comply" and not self.comply_on_action:  # not classified yet
             return np.array([vx, vy, 0.0])
         twist = np.asarray(action, dtype=np.float64) + np.array([vx, vy, 0.0])  # yield: Eq. 5.6
         twist[:2] = np.clip(twist[:2], -C.TELEOP_MAX_LIN_VEL, C.TELEOP_MAX_LIN_VEL)

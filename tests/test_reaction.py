@@ -176,3 +176,12 @@ def test_the_push_env_s_reaction_runs_on_given_runtimes_as_on_the_shipped_ones()
     assert kinds  # the hand pressed: the runtimes were used
     with pytest.raises(ValueError, match="CannyPushEnv"):
         gym.make("CannyPush-v0", reaction=True, perception="no such estimator")
+
+
+def test_compliance_on_the_action_adds_the_push_to_it() -> None:
+    reaction = ContactReaction(runtime=_Always("push"), comply_on_action=True)
+    reaction.mode = "comply"
+    reaction._force_world = np.array([20.0, 0.0])
+    np.testing.assert_allclose(reaction.command(np.array([0.3, 0.2, 0.1]), yaw=np.pi / 2),
+                               [0.3, -0.4, 0.1], atol=1e-12)  # fmt: skip
+    assert ContactReaction(runtime=_Always("push")).comply_on_action is False

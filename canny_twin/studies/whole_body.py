@@ -539,13 +539,14 @@ def reaction_push_participant(job: tuple) -> dict:
     from canny_twin.robot.contact_events import ContactTypeRuntime
     from canny_twin.robot.perception import DEFAULT_ESTIMATOR, TDNNRuntime
 
-    index, seed, episodes, *runtimes = job
-    tdnn, classifier = (runtimes + [None, None])[:2]
+    index, seed, episodes, *rest = job
+    tdnn, classifier, on_action = (rest + [None, None, False])[:3]
     perception = DEFAULT_ESTIMATOR if tdnn is None else TDNNRuntime.load(tdnn)
     out: dict = {}
     for name, reaction in (("study", False), ("reaction", True)):
-        if reaction and classifier is not None:
-            reaction = ContactReaction(runtime=ContactTypeRuntime.load(classifier))
+        if reaction and (classifier is not None or on_action):
+            runtime = None if classifier is None else ContactTypeRuntime.load(classifier)
+            reaction = ContactReaction(runtime=runtime, comply_on_action=bool(on_action))
         env = CannyPushEnv(participant=index, reaction=reaction, perception=perception)
         out[name] = [reaction_push_episode(env, seed + 1000 * index + e) for e in range(episodes)]
         env.close()
@@ -576,19 +577,22 @@ def reaction_push_summary(episodes: list[dict]) -> dict:
 def reaction_push_section(
     participants: int, seed: int, backend: Backend, log=print,
     tdnn_runtime: Path | None = None, contact_runtime: Path | None = None,
+    comply_on_action: bool = False,
 ) -> dict:  # fmt: skip
     """The reaction policy in ``CannyPush-v0`` against the study's own push following, per
     participant on the same seeds: the people's hands are the only contacts, so every event the
     reaction takes for a collision stops the robot in front of a person. ``tdnn_runtime`` and
     ``contact_runtime``: what the reaction perceives and classifies with instead of the
-    shipped TDNN and classifier."""
+    shipped TDNN and classifier; ``comply_on_action``: the reaction's compliance adds to the
+    path follower instead of suspending it (``ContactReaction.comply_on_action``)."""
     extra = [str(tdnn_runtime) if tdnn_runtime else None,
-             str(contact_runtime) if contact_runtime else None]  # fmt: skip
+             str(contact_runtime) if contact_runtime else None, comply_on_action]  # fmt: skip
     jobs = [(k, seed, REACTION_PUSH_EPISODES, *extra) for k in range(participants)]
     done = dict(run_shards(reaction_push_participant, jobs, backend))
     runs = [done[k] for k in range(len(jobs))]
     out: dict = {"participants": participants, "episodes_per_participant": REACTION_PUSH_EPISODES,
-                 "tdnn_runtime": extra[0], "contact_runtime": extra[1]}  # fmt: skip
+                 "tdnn_runtime": extra[0], "contact_runtime": extra[1],
+                 "comply_on_action": comply_on_action}  # fmt: skip
     for name in ("study", "reaction"):
         out[name] = summary = reaction_push_summary([e for r in runs for e in r[name]])
         log(
@@ -663,6 +667,11 @@ def main(argv: list[str] | None = None) -> dict:
         "TDNN runtime (.npz) instead of the shipped one; results go to whole_body_<its name>.json",
     )  # fmt: skip
     parser.add_argument(
+        "--comply-on-action", action="store_true",
+        help="reaction_push: the reaction's compliance adds to the path follower instead of "
+        "suspending it; results go to whole_body_comply_on_action.json (or _<runtime>_...)",
+    )  # fmt: skip
+    parser.add_argument(
         "--contact-runtime", type=Path, default=None,
         help="with --tdnn-runtime: reaction_push's reaction classifies with this contact-type "
         "runtime (.npz) instead of the shipped one",
@@ -685,6 +694,8 @@ def main(argv: list[str] | None = None) -> dict:
                 parser.error(f"no file {path}")
     elif args.contact_runtime is not None:
         parser.error("--contact-runtime needs --tdnn-runtime (the classifier's perception)")
+    if args.comply_on_action and set(args.sections) != {"reaction_push"}:
+        parser.error("--comply-on-action goes with --sections reaction_push only")
     backend = backend_from_args(parser, args)
     start = time.perf_counter()
     # the code this process runs is the code at its start: each section names that commit, not
@@ -707,6 +718,7 @@ def main(argv: list[str] | None = None) -> dict:
             res[section] = reaction_push_section(
                 budgets["participants"], args.seed, backend,
                 tdnn_runtime=args.tdnn_runtime, contact_runtime=args.contact_runtime,
+                comply_on_action=args.comply_on_action,
             )  # fmt: skip
         elif section == "moving":
             res[section] = moving_section(
@@ -724,6 +736,8 @@ def main(argv: list[str] | None = None) -> dict:
     name = "whole_body_quick.json" if args.quick else "whole_body.json"
     if args.tdnn_runtime is not None:  # a comparison: never the study's own file
         name = f"whole_body_{args.tdnn_runtime.stem}.json"
+    if args.comply_on_action:
+        name = name.replace(".json", "_comply_on_action.json")
     target = args.out / name
     if set(args.sections) != set(SECTIONS) and target.exists():
         # a run of some sections keeps the others' last results, each with its own provenance
