@@ -310,17 +310,13 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
         self.scene.reset(start, yaw=ROBOT_YAW, walks=walks)
         self.feedback.reset(self.twin)
         if self.reaction is not None:
-            self.perception.reset()
             self.reaction.reset()
         self._hand = np.zeros(3)
         self._dist = self._prev_dist = float(np.linalg.norm(self._goal - start))
         self._min_dist = float(np.linalg.norm(self.scene.people_xy - start, axis=1).min())
         self._reading = self.twin.read()
-        if self.reaction is not None:
-            # the perception starts from the reading at rest, as push following's does
-            # (ForceFeedback.reset): started on the first step's sample of an accelerating base,
-            # the TDNN's delay line would hold that sample eleven times, which looks like a push
-            self.perception.read(self._reading)
+        if self.reaction is not None:  # from the reading at rest, as push following's does
+            self.perception.start(self._reading)
         return self._get_obs()
 
     def _get_reset_info(self) -> dict[str, Any]:

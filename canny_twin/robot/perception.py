@@ -382,3 +382,11 @@ class ContactPerception:
     def read(self, reading) -> Percept:
         """:meth:`update` on a :class:`~canny_twin.robot.twin.Reading`."""
         return self.update(reading.ft, reading.imu_acc, reading.imu_gyro)
+
+    def start(self, reading) -> Percept:
+        """A new segment begins at rest: :meth:`reset`, then ``reading`` (the robot's reading
+        at rest) fills the window. Started on the first sample of an accelerating base
+        instead, the TDNN's delay line would hold that sample n + 1 times, which looks like a
+        push."""
+        self.reset()
+        return self.read(reading)

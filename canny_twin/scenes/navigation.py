@@ -224,9 +224,10 @@ class ForceFeedback:
         the twin's reading at rest (started on a sample of an accelerating base, the TDNN's
         delay line would hold that one sample eleven times, which looks like a push)."""
         if self._perception is not None:
-            self._perception.reset()
             if twin is not None:
-                self._perception.read(twin.read())
+                self._perception.start(twin.read())
+            else:
+                self._perception.reset()
         elif self._ft is not None:
             self._ft.reset()
         elif self._contact is not None:

@@ -102,9 +102,8 @@ def run(*, episodes: int, seed: int, data_dir: Path, out: Path, backend, quick: 
     t0 = time.perf_counter()
     runtime = None if tdnn_runtime is None else str(Path(tdnn_runtime).resolve())
     config = data.ContactTypesConfig(episodes=episodes, tdnn_runtime=runtime)
-    folder = data_dir / f"seed{seed}_episodes{episodes}"
-    if tdnn_runtime is not None:
-        folder = folder.with_name(f"{folder.name}_{Path(tdnn_runtime).stem}")
+    variant = "" if tdnn_runtime is None else f"_{Path(tdnn_runtime).stem}"  # a comparison's
+    folder = data_dir / f"seed{seed}_episodes{episodes}{variant}"
     path = folder / "contact_types.h5"
     if path.is_file() and (folder / "manifest.json").is_file():
         try:
@@ -147,9 +146,8 @@ def run(*, episodes: int, seed: int, data_dir: Path, out: Path, backend, quick: 
     res["contact_types.confusion"] = res["net"]["confusion"]
     res["targets"] = targets(res)
     out.mkdir(parents=True, exist_ok=True)
-    stem = "contact_types_quick" if quick else "contact_types"
+    stem = f"{'contact_types_quick' if quick else 'contact_types'}{variant}"
     if tdnn_runtime is not None:
-        stem = f"{stem}_{Path(tdnn_runtime).stem}"
         res["tdnn_runtime"] = str(tdnn_runtime)
     _plot(out / f"{stem}_confusion.png", res)
     res["plot"] = f"{stem}_confusion.png"

@@ -50,7 +50,7 @@ from canny_twin.learners.force_metrics import (
 )
 from canny_twin.learners.kalman import fit_noise, identify_mount, record_step_responses
 from canny_twin.learners.lowpass import grid_search_lowpass
-from canny_twin.learners.tdnn import TDNNConfig, save_checkpoint, train_tdnn
+from canny_twin.learners.tdnn import TDNNConfig, export_runtime, save_checkpoint, train_tdnn
 from canny_twin.provenance import REPO, provenance
 from canny_twin.robot import constants as C
 
@@ -254,6 +254,11 @@ def _fit_kalman(args: Args, train: ForceSet, res: dict):
     return kalman, kalman_noimu
 
 
+def _stem(args: Args) -> str:
+    """The name the run's results and checkpoint start with (``--residual``: a comparison)."""
+    return "force_filters_residual" if args.residual else "force_filters"
+
+
 def _train_nn(args: Args, train: ForceSet, val: ForceSet, res: dict):
     """The TDNN (Sec. 3.4.2), its training time and update time; its checkpoint in results."""
     config = TDNNConfig(epochs=args.epochs, seed=args.seed, residual=args.residual)
@@ -263,11 +268,8 @@ def _train_nn(args: Args, train: ForceSet, val: ForceSet, res: dict):
     res["tdnn_best_epoch"] = info.best_epoch
     res["tdnn_update_us"] = _time_update(nn_filter, train)
     args.results_dir.mkdir(parents=True, exist_ok=True)
-    name = "force_filters_residual_tdnn.pt" if args.residual else "force_filters_tdnn.pt"
-    save_checkpoint(nn_filter, args.results_dir / name, train_s=info.train_s)
+    save_checkpoint(nn_filter, args.results_dir / f"{_stem(args)}_tdnn.pt", train_s=info.train_s)
     if args.residual:  # its runtime, for whole_body.py --sections push --tdnn-runtime
-        from canny_twin.learners.tdnn import export_runtime
-
         runtime = export_runtime(nn_filter, RESIDUAL_RUNTIME)
         res["runtime"] = str(runtime.relative_to(REPO) if runtime.is_relative_to(REPO) else runtime)
     print(f"tdnn: {info.train_s:.1f} s training, best epoch {info.best_epoch}, "
@@ -302,8 +304,6 @@ def sweep_network(job: tuple) -> float | tuple[float, bytes]:
     ``(data_dir, n, use_imu, epochs, seed, threads)``, and ``True`` after it to get the
     checkpoint's bytes back too (shards may run on other nodes: the bytes travel, not a path)."""
     import tempfile
-
-    from canny_twin.learners.tdnn import save_checkpoint
 
     data_dir, n, use_imu, epochs, seed, threads, *keep = job
     sets = {name: read_force_set(Path(data_dir) / f"{name}.h5") for name in SWEEP_SETS}
@@ -430,8 +430,7 @@ def run(args: Args, write_replay=None) -> dict:
               f"with contact)")  # fmt: skip
     res["provenance"] = provenance()
     res["data_dir"] = str(data_dir)
-    name = "force_filters_residual.json" if args.residual else "force_filters.json"
-    _write_json(args.results_dir / name, res)
+    _write_json(args.results_dir / f"{_stem(args)}.json", res)
     if args.ship:
         ship(res, args.results_dir / "force_filters_tdnn.pt", args)
     if args.fig and not args.residual:
@@ -598,7 +597,7 @@ def ship_runtime() -> Path:
     import tempfile
 
     from canny_twin.data import shipped
-    from canny_twin.learners.tdnn import export_runtime, load_checkpoint
+    from canny_twin.learners.tdnn import load_checkpoint
     from canny_twin.robot.perception import SHIPPED_RUNTIME
 
     source = shipped.manifest(SHIPPED["nn"])
