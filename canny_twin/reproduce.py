@@ -806,7 +806,8 @@ def _reaction_in_the_hallway(args, log: Progress, backend, out: StageResult) -> 
         out.findings.append(finding)
     else:
         out.quick.append(finding)
-    for name, v in (("reaction", r), ("study's v_c = k F", study)):
+    for name, v in (("reaction", r), ("study's v_c = k F on the TDNN", res["study_tdnn"]),
+                    ("study's v_c = k F", study)):  # fmt: skip
         out.rows.append((
             f"hallway, {name}: reached / tipped / stopped / pushes per run ({basis})",
             f"{v['reached_pct']:.0f} / {v['tipped_pct']:.0f} / {v['stopped_pct']:.0f} % / "

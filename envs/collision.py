@@ -103,10 +103,11 @@ class CannyCollisionEnv(CannyEnv[dict[str, np.ndarray]]):
         reaction: bool | ContactReaction = False,
         **kwargs: Any,
     ) -> None:
-        if reaction is True and perception != "tdnn":
+        raw = perception is None or (isinstance(perception, str) and perception == "raw")
+        if reaction is not False and raw:  # True or a ContactReaction on another classifier
             raise ValueError(
-                "CannyCollisionEnv: reaction=True needs perception='tdnn' (the contact-type "
-                f"network was trained on the TDNN's estimate), got {perception!r}"
+                "CannyCollisionEnv: a reaction needs a TDNN perception ('tdnn' or a TDNN runtime:"
+                f" the contact-type network classifies the TDNN's estimate), got {perception!r}"
             )
         self.reaction = make_reaction("CannyCollisionEnv", reaction)
         self.room = generate_room(room) if isinstance(room, (int, np.integer)) else room

@@ -335,8 +335,8 @@ class CannyForceEnv(CannyEnv[np.ndarray]):
         self._frame = 0
         self._last_command = np.zeros(3)
         self._sense()
-        if self.reaction is not None:
-            self.perception.reset()
+        if self.reaction is not None:  # from the reading at rest, as CannyPush-v0's reaction
+            self.perception.start(self._reading)
             self.reaction.reset()
         return self._get_obs()
 

@@ -16,8 +16,12 @@ twist the robot gets:
   ContactTypeRuntime`) gives the window: ``collision``: stop, and the event's perceived impact
   point (world frame) is marked (:attr:`ContactReaction.marks`), the environment ends the episode
   as chapter 4's robot stops at a collision; ``push``: yield, the agent's action plus v = k F
-  (Eq. 5.6, v_r = v_n + v_c: how the thesis' navigating robot follows a push), while the
-  estimate stays above the onset force; ``lean`` and ``nothing``: back to the agent's action.
+  (Eq. 5.6, v_r = v_n + v_c: how the thesis' navigating robot follows a push), until the event
+  is over, the shell quiet for :data:`~canny_twin.robot.contact_events.REFRACTORY` (a hand that
+  slips off a yielding shell and presses again is the same push: the detector starts no new
+  event before that, and a yield that ended with the first slip left the robot driving against
+  the hand, ``benchmarks/whole_body.py --sections reaction_push``); ``lean`` and ``nothing``:
+  back to the agent's action.
   Yielding on top of the action, not instead of it: a robot that only moved along the push
   stalled in front of the person pressing it, the path follower steering it back into their
   way whenever the hand let go (``benchmarks/whole_body.py --sections reaction_push``).
@@ -32,7 +36,6 @@ import numpy as np
 from canny_twin.robot import constants as C
 from canny_twin.robot.contact_events import (
     CLASSES,
-    ONSET_FORCE,
     ContactTypeRuntime,
     EventDetector,
     channels,
@@ -164,7 +167,7 @@ class ContactReaction:
                 self.mode = "yield"
             else:
                 self.mode = "drive"
-        if self.mode == "yield" and np.linalg.norm(percept.wrench[:3]) <= ONSET_FORCE:
-            self.mode = "drive"  # the push is over
+        if self.mode == "yield" and self._detector.armed:
+            self.mode = "drive"  # the push is over: the shell has been quiet for REFRACTORY
         self.last_event = event
         return event

@@ -98,7 +98,10 @@ class TDNNConfig:
     """Regress the external wrench minus the current F/T reading (the correction the shell's
     inertia and rocking need) instead of the wrench itself, F_e = p(xi) (F_m + F~_e): a press
     held still then reads as the reading, whatever the network learned of moving presses. Not
-    in the thesis (Sec. 3.4.2 regresses the wrench); off by default."""
+    in the thesis (Sec. 3.4.2 regresses the wrench); off by default: it reads held presses
+    closer to their force and its Table 3.3 errors are a few per cent lower, but it does not
+    make push following on the TDNN work (``benchmarks/force_filters.py --residual``). A
+    checkpoint without the field is the thesis' form."""
     seed: int = 0
     """Seed of the initialization and the batch order (torch and numpy)."""
     threads: int = 2
@@ -430,7 +433,9 @@ def load_checkpoint(path: str | Path) -> TDNNFilter:
         raise ValueError(f"{path} is not a {CHECKPOINT_FORMAT} checkpoint")
     try:
         names = {f.name for f in dataclasses.fields(TDNNConfig)}
-        config = TDNNConfig(**{k: v for k, v in payload["config"].items() if k in names})
+        stored = {k: v for k, v in payload["config"].items() if k in names}
+        stored.setdefault("residual", False)  # written before the field: the thesis' form
+        config = TDNNConfig(**stored)
         model = TDNN(config)
         model.load_state_dict(payload["state_dict"], strict=True)
         mean = payload["input_mean"].numpy()

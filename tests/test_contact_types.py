@@ -3,6 +3,8 @@ classifiers' inputs, checkpoints and figures."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -70,6 +72,13 @@ def test_the_same_seed_writes_the_same_bytes_and_a_damaged_file_is_refused(tmp_p
     assert a.read_bytes() == b.read_bytes()
     loaded = data.load(a)
     assert set(np.unique(loaded.split)) == {0, 1}
+    # a stored dataset is stale once the TDNN it was perceived with is not the one shipped now
+    assert data.stale_reason(tmp_path / "b", cfg) is None
+    assert "another configuration" in data.stale_reason(tmp_path / "b", data.ContactTypesConfig())
+    manifest = json.loads((tmp_path / "b" / "manifest.json").read_text())
+    manifest["perception_sha256"] = "0" * 64
+    (tmp_path / "b" / "manifest.json").write_text(json.dumps(manifest))
+    assert "another TDNN runtime" in data.stale_reason(tmp_path / "b", cfg)
     blob = bytearray(a.read_bytes())
     blob[len(blob) // 2] ^= 0xFF
     a.write_bytes(bytes(blob))

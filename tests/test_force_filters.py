@@ -317,10 +317,17 @@ def test_fig3_8_targets_need_every_network_below_kalman_and_the_imu_to_help() ->
 def test_a_residual_tdnn_adds_the_reading_back_in_every_form(tmp_path) -> None:
     # TDNNConfig.residual: the network regresses wrench - reading; its torch network, the
     # streaming runtime, the batch form and a saved-and-loaded runtime give the same estimate,
-    # p (F_m + F~_e), and a thesis-form network's runtime file has no residual flag
+    # p (F_m + F~_e); a thesis-form network's runtime file has no residual flag, and a
+    # checkpoint written before the field loads as the thesis' form
     import torch
 
-    from canny_twin.learners.tdnn import TDNNConfig, train_tdnn, windows
+    from canny_twin.learners.tdnn import (
+        TDNNConfig,
+        load_checkpoint,
+        save_checkpoint,
+        train_tdnn,
+        windows,
+    )
     from canny_twin.robot.perception import TDNNRuntime
 
     data = _synthetic(300, seed=3)
@@ -340,8 +347,19 @@ def test_a_residual_tdnn_adds_the_reading_back_in_every_form(tmp_path) -> None:
         [back.update(f, i)[0] for f, i in zip(data.ft[ep], data.imu[ep], strict=True)]
     )
     np.testing.assert_allclose(stream, batch[ep], atol=2e-3)
-    plain, _ = train_tdnn(data, config=TDNNConfig(memory=2, hidden=16, head=8, epochs=1))
+    assert not TDNNConfig().residual  # the thesis' form is the default
+    thesis = TDNNConfig(memory=2, hidden=16, head=8, epochs=1)
+    plain, _ = train_tdnn(data, config=thesis)
     plain.runtime.save(tmp_path / "p.npz")
     with np.load(tmp_path / "p.npz") as f:
         assert "residual" not in f.files
     assert not TDNNRuntime.load(tmp_path / "p.npz").residual
+    save_checkpoint(plain, tmp_path / "old.pt")
+    payload = torch.load(tmp_path / "old.pt", weights_only=True)
+    del payload["config"]["residual"]  # as every checkpoint before the field
+    torch.save(payload, tmp_path / "old.pt")
+    old = load_checkpoint(tmp_path / "old.pt")
+    assert not old.config.residual
+    np.testing.assert_allclose(old.filter_sequence(data.ft, data.imu, data.episode)[0],
+                               plain.filter_sequence(data.ft, data.imu, data.episode)[0],
+                               atol=1e-5)  # fmt: skip

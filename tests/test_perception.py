@@ -5,6 +5,7 @@ damaged file; the one contact test is the chapter's."""
 from __future__ import annotations
 
 import hashlib
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -149,3 +150,41 @@ def test_an_edited_shipped_runtime_is_refused(tmp_path, monkeypatch) -> None:
     monkeypatch.setattr(model_store.verified_file, "__defaults__", (tmp_path,))
     with pytest.raises(ShippedModelError, match=name):
         TDNNRuntime.shipped()
+
+
+def test_every_tdnn_perception_is_the_shipped_runtime_in_its_own_form() -> None:
+    # make_estimator("tdnn") hands each user a fresh delay line over the shipped weights: with
+    # the shipped network's form (a residual network run without adding the reading back reads
+    # a held press as nearly nothing) and the same estimates, sample for sample
+    shipped, copy = TDNNRuntime.shipped(), make_estimator("tdnn")
+    assert copy is not shipped and copy.residual == shipped.residual
+    rng = np.random.default_rng(2)
+    imu = np.array([0.0, 0.0, C.GRAVITY, 0.0, 0.0, 0.0])
+    for k in range(40):
+        ft = np.array([-25.0, 3.0, 0.0, 0.0, -7.5, 0.5]) * (k > 5) + rng.normal(0.0, 0.3, 6)
+        a, pa = shipped.update(ft, imu)
+        b, pb = copy.update(ft, imu)
+        np.testing.assert_array_equal(a, b)
+        assert pa == pb
+
+
+def test_a_pickled_runtime_streams_as_the_original() -> None:
+    # a runtime (or a perception holding one) sent to a worker process is pickled: its delay
+    # line must still be the window the network reads, mid-stream too
+    import pickle
+
+    rng = np.random.default_rng(5)
+    imu = np.array([0.0, 0.0, C.GRAVITY, 0.0, 0.0, 0.0])
+    a = TDNNRuntime.shipped()
+    for _ in range(7):  # mid-stream: the copy carries the window it was sent with
+        a.update(rng.normal(0.0, 2.0, 6), imu)
+    b = pickle.loads(pickle.dumps(a))
+    c = pickle.loads(pickle.dumps(ContactPerception(TDNNRuntime.shipped())))
+    c.start(SimpleNamespace(ft=np.zeros(6), imu_acc=imu[:3], imu_gyro=imu[3:]))
+    fresh = TDNNRuntime.shipped()
+    fresh.update(np.zeros(6), imu)
+    for k in range(40):
+        ft = np.array([-25.0, 3.0, 0.0, 0.0, -7.5, 0.5]) * (k > 5) + rng.normal(0.0, 0.3, 6)
+        np.testing.assert_array_equal(a.update(ft, imu)[0], b.update(ft, imu)[0])
+        reading = SimpleNamespace(ft=ft, imu_acc=imu[:3], imu_gyro=imu[3:])
+        np.testing.assert_allclose(c.read(reading).wrench, fresh.update(ft, imu)[0], atol=1e-9)

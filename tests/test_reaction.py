@@ -44,10 +44,16 @@ def _run(reaction: ContactReaction, forces) -> list[str]:
 def test_a_push_is_complied_with_then_yielded_to_until_it_ends() -> None:
     reaction = ContactReaction(runtime=_Always("push"))
     after = ce.WINDOW - ce.PRE
-    modes = _run(reaction, [0.0] * 5 + [20.0] * (after + 10) + [0.0] * 5)
+    quiet = round(ce.REFRACTORY * 50)  # control steps at 50 Hz
+    # a hand that presses, lets go for a moment (a yielding shell slips from it) and presses
+    # again is one push: the yield lasts until the shell has been quiet for REFRACTORY
+    forces = [0.0] * 5 + [20.0] * (after + 10) + [0.0] * (quiet - 5) + [20.0] * 10
+    modes = _run(reaction, forces + [0.0] * (quiet + 1))
     assert modes[4] == "drive" and modes[5] == "comply"  # the onset: compliant at once
     assert modes[5 + after - 1] == "yield"  # classified a push when its window was full
-    assert modes[-1] == "drive"  # the push is over
+    assert set(modes[5 + after - 1 : len(forces)]) == {"yield"}  # the gap did not end it
+    assert modes[len(forces) + quiet - 1] == "yield" and modes[-1] == "drive"  # it is over
+    assert len(reaction.events) == 1
     reaction.mode = "comply"
     reaction._force_world = np.array([20.0, 0.0])
     # v = k F in the body frame: a robot facing +y is pushed to its right (-y body); while the
@@ -100,8 +106,10 @@ def test_spinning_in_place_is_not_stopped() -> None:
 def test_bad_reaction_arguments_are_refused() -> None:
     with pytest.raises(TypeError, match="reaction must be True, False or a ContactReaction"):
         gym.make("CannyCollision-v0", reaction="yes")
-    with pytest.raises(ValueError, match="needs perception='tdnn'"):
+    with pytest.raises(ValueError, match="needs a TDNN perception"):
         gym.make("CannyCollision-v0", reaction=True, perception="raw")
+    with pytest.raises(ValueError, match="needs a TDNN perception"):  # a given reaction too
+        gym.make("CannyCollision-v0", reaction=ContactReaction(), perception=None)
 
 
 def test_the_push_env_s_reaction_yields_to_a_person_and_never_stops() -> None:

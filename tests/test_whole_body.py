@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 
 from canny_twin.data.collision_data import CollisionConfig, drive_room
+from canny_twin.model_store import manifest
 from canny_twin.robot import constants as C
+from canny_twin.robot.perception import SHIPPED_RUNTIME
 from canny_twin.scenes.navigation import ForceFeedback
 from canny_twin.scenes.rooms import generate_room
 from canny_twin.studies import whole_body as wb
@@ -20,7 +22,10 @@ def test_the_thesis_recipe_keeps_its_stored_configuration() -> None:
     """``perception`` off is absent from the stored configuration, so the thesis' datasets keep
     their bytes (and the checksums trained models are cached under)."""
     assert "perception" not in json.loads(CollisionConfig().to_json())
-    assert json.loads(CollisionConfig(perception="tdnn").to_json())["perception"] == "tdnn"
+    stored = json.loads(CollisionConfig(perception="tdnn").to_json())
+    assert stored["perception"] == "tdnn"
+    # and the TDNN runtime it perceives with: a re-shipped TDNN makes the stored shards stale
+    assert stored["perception_sha256"] == manifest(SHIPPED_RUNTIME)["sha256"]
     with pytest.raises(ValueError, match="perception must be one of"):
         CollisionConfig(perception="nn")
 
@@ -160,7 +165,8 @@ def test_steady_press_reading_feeds_the_press_wrench() -> None:
 
 def test_reaction_push_summary_counts_classes_and_collision_share() -> None:
     ep = {"reached": True, "tipped": False, "stopped": False, "pushes": 2, "min_dist_m": 0.7,
-          "time_s": 20.0, "kinds": ["push", "push", "nothing"]}  # fmt: skip
+          "time_s": 20.0, "kinds": ["push", "push", "nothing"],
+          "pressed": [(0.5, 1.0), (0.2, 0.8), (2.0, 0.5), (7.0, 0.1)]}  # fmt: skip
     stuck = {**ep, "reached": False, "stopped": True, "time_s": 40.0, "kinds": ["collision"],
              "min_dist_m": 0.5, "pushes": 1}  # fmt: skip
     s = wb.reaction_push_summary([ep, stuck])
@@ -168,6 +174,11 @@ def test_reaction_push_summary_counts_classes_and_collision_share() -> None:
     assert s["time_to_goal_s"] == 20.0  # only the run that reached the goal
     assert s["events"] == {"nothing": 1, "collision": 1, "push": 2, "lean": 0}
     assert s["as_collision_pct"] == 25.0 and s["pushes_per_run"] == 1.5
+    # the TDNN's reading of the hands by base tilt: medians per bin, both episodes' samples
+    by_tilt = s["tdnn_over_hand_by_tilt"]
+    assert by_tilt["0-1"] == {"median": pytest.approx(0.9), "samples": 4}
+    assert by_tilt["1-3"]["median"] == 0.5 and by_tilt["3-6"] == {"median": None, "samples": 0}
+    assert by_tilt["6-15"]["samples"] == 2
     res = {"reaction_push": {"reaction": s}}
     assert not wb.targets(res)["reaction_push_hands_as_collision_le_5pct"]
     res["reaction_push"]["reaction"] = wb.reaction_push_summary([ep])

@@ -200,7 +200,18 @@ class CollisionConfig:
         for key in _LATER_OPTIONS:
             if fields[key] is None:
                 del fields[key]
+        if self.perception == "tdnn":  # the data are the shipped TDNN's as much as the rooms':
+            fields["perception_sha256"] = _shipped_runtime_sha256()  # a re-shipped one is new
         return json.dumps(fields, sort_keys=True)
+
+
+def _shipped_runtime_sha256() -> str:
+    """The sha256 of the shipped TDNN runtime ``perception="tdnn"`` perceives with (verified
+    against its manifest)."""
+    from canny_twin.model_store import verified_file
+    from canny_twin.robot.perception import SHIPPED_RUNTIME
+
+    return sha256(verified_file(SHIPPED_RUNTIME))
 
 
 def hexagon_point(

@@ -321,6 +321,7 @@ def generate(
                 "file": path.name,
                 "sha256": sha256(path),
                 "config": json.loads(config.to_json()),
+                "perception_sha256": perception_sha256(config),
                 "seed": seed,
                 "counts": counts,
                 "episodes": len(todo),
@@ -330,6 +331,33 @@ def generate(
             },
         )
         return path
+
+
+def perception_sha256(config: ContactTypesConfig) -> str:
+    """The sha256 of the TDNN runtime the robot perceives with under ``config`` (the shipped
+    one, verified against its manifest, unless ``config.tdnn_runtime``): a dataset is the
+    perception's as much as the scenes', so a re-shipped TDNN makes a stored dataset stale."""
+    if config.tdnn_runtime is not None:
+        return sha256(Path(config.tdnn_runtime))
+    from canny_twin.model_store import verified_file
+    from canny_twin.robot.perception import SHIPPED_RUNTIME
+
+    return sha256(verified_file(SHIPPED_RUNTIME))
+
+
+def stale_reason(folder: str | Path, config: ContactTypesConfig) -> str | None:
+    """Why the dataset stored in ``folder`` is not the one ``config`` would generate now (its
+    manifest records another configuration or another perception's TDNN), or None."""
+    manifest = json.loads((Path(folder) / "manifest.json").read_text())
+    if manifest.get("config") != json.loads(config.to_json()):
+        return "it was generated with another configuration"
+    stored, now = manifest.get("perception_sha256"), perception_sha256(config)
+    if stored is None:
+        return "its manifest names no TDNN runtime checksum (made before they were recorded)"
+    if stored != now:
+        return (f"it was perceived with another TDNN runtime (sha256 {str(stored)[:12]}..., "
+                f"now {now[:12]}...)")  # fmt: skip
+    return None
 
 
 @dataclass

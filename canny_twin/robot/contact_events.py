@@ -121,6 +121,12 @@ class EventDetector:
         self.onset: int | None = None
         """The step of an event that started at the last :meth:`update`, else None."""
 
+    @property
+    def armed(self) -> bool:
+        """Whether the next active sample starts an event: the shell has been quiet for
+        REFRACTORY since the last one (an event lasts while it is not)."""
+        return self._armed or self._step - self._last_busy > self._quiet
+
     def update(self, row: np.ndarray) -> list[tuple[int, np.ndarray]]:
         row = np.asarray(row, dtype=np.float64)
         if row.shape != (len(CHANNELS),) or not np.isfinite(row).all():

@@ -134,6 +134,13 @@ class TDNNRuntime:
         self._h2 = np.empty(hidden, dtype=np.float32)
         self._z = np.empty(6 + head, dtype=np.float32)
 
+    def __setstate__(self, state: dict) -> None:
+        # pickling (a runtime sent to a worker process) stores the ring and its flat view as two
+        # arrays; the window is read from the view, so it must be the ring's again, else the
+        # network sees the window it was sent with, forever
+        self.__dict__.update(state)
+        self._flat = self._ring.reshape(-1)
+
     # --- streaming ------------------------------------------------------------------------------
     def reset(self) -> None:
         """Forget the past: the next sample fills the whole window (a new segment begins)."""
@@ -189,6 +196,12 @@ class TDNNRuntime:
         return out * p[:, None], p
 
     # --- files ----------------------------------------------------------------------------------
+    def fresh(self) -> TDNNRuntime:
+        """A runtime over the same (read-only) weights and form with its own, empty delay line."""
+        return TDNNRuntime(
+            memory=self.memory, channels=self.channels, residual=self.residual, **self.arrays()
+        )
+
     def arrays(self) -> dict[str, np.ndarray]:
         """The folded weights, as :meth:`save` writes them."""
         return {
@@ -290,8 +303,7 @@ def make_estimator(spec: str | ExternalForceEstimator | None) -> ExternalForceEs
         if "tdnn" not in _RUNTIME_CACHE:
             _RUNTIME_CACHE["tdnn"] = TDNNRuntime.shipped()
         base = _RUNTIME_CACHE["tdnn"]
-        # each user gets its own delay line over the shared (read-only) weights
-        return TDNNRuntime(memory=base.memory, channels=base.channels, **base.arrays())
+        return base.fresh()  # each user gets its own delay line over the shared weights
     if not isinstance(spec, ExternalForceEstimator):
         raise TypeError(
             f"perception must be one of {ESTIMATORS} or have update(ft, imu) and reset() (an "

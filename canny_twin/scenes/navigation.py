@@ -201,6 +201,7 @@ class ForceFeedback:
     gain: float = FORCE_GAIN
 
     def __post_init__(self) -> None:
+        self.last_percept = None  # a TDNN source's perception of the last force (diagnostics)
         if isinstance(self.source, ContactPerception):  # as "tdnn", on its own estimator
             self._ft = self._contact = None
             self._perception = self.source
@@ -215,6 +216,7 @@ class ForceFeedback:
                 f"force source must be one of {FORCE_SOURCES}, a filter with update(ft, imu) and "
                 f"reset(), or a callable (reading, rotation) -> force, got {self.source!r}"
             )
+        self.last_percept = None  # a TDNN source's perception of the last force (diagnostics)
         self._ft = FtForceFilter() if self.source == "ft" else None
         self._contact = ContactForceFilter() if self.source == "contact" else None
         self._perception = ContactPerception("tdnn") if self.source == "tdnn" else None
@@ -242,7 +244,7 @@ class ForceFeedback:
         reading = twin.read()
         _, rotation = twin.sensor_frame()
         if self._perception is not None:
-            percept = self._perception.read(reading)
+            percept = self.last_percept = self._perception.read(reading)
             # only while the TDNN reports a push (its p, the F/T path's dead band in kind):
             # between pushes its estimate on a base that yields and brakes is not zero, and
             # v_c = k F on it closed a loop that ran the estimate up with no hand on the shell

@@ -108,6 +108,9 @@ def run(*, episodes: int, seed: int, data_dir: Path, out: Path, backend, quick: 
     if path.is_file() and (folder / "manifest.json").is_file():
         try:
             dataset = data.load(path)
+            stale = data.stale_reason(folder, config)
+            if stale is not None:
+                raise ValueError(stale)
             log(f"reusing {path}")
         except ValueError as err:
             log(f"regenerating {path}: {err}")

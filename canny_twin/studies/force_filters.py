@@ -55,6 +55,8 @@ from canny_twin.provenance import REPO, provenance
 from canny_twin.robot import constants as C
 
 METHODS = ("unfiltered", "lowpass", "kalman", "nn")
+#: TDNN epochs of the full run and of the quick one.
+EPOCHS, QUICK_EPOCHS = 15, 10
 GENERATION_TARGET_S = 60.0  # s, the whole default suite on the 2-core machine
 TRAINING_TARGET_S = 300.0  # s, TDNN training on the default set on the CPU
 FLOORS = {  # floor key -> test set
@@ -119,8 +121,8 @@ class Args:
     noimu>``, with manifests): the main job evaluates them on fresh test data."""
     residual: bool = False
     """Train the TDNN on the wrench minus the reading (``TDNNConfig.residual``, not in the
-    thesis) and write ``force_filters_residual.json`` with the network's reading of steady
-    presses beside Table 3.3, and its runtime to ``runs/force_filters/tdnn_residual.npz`` (for
+    thesis) and write ``force_filters_residual.json`` (Table 3.3 and the network's reading of
+    steady presses) and its runtime to ``runs/force_filters/tdnn_residual.npz`` (for
     ``whole_body.py --sections push --tdnn-runtime``); no sweep, plots, replay or shipping (a
     comparison, not the chapter's run)."""
     export_runtime: bool = False
@@ -143,7 +145,7 @@ class Args:
             workers=self.workers,
             backend=self.backend,
             address=self.address,
-            epochs=self.epochs if self.epochs is not None else (10 if q else 15),
+            epochs=self.epochs if self.epochs is not None else (QUICK_EPOCHS if q else EPOCHS),
             sweep_epochs=self.sweep_epochs if self.sweep_epochs is not None else (6 if q else 10),
             memories=self.memories
             if self.memories is not None
@@ -162,15 +164,21 @@ class Args:
 # --- Data ---------------------------------------------------------------------------------------
 
 
-def generate(args: Args) -> tuple[Path, float, str]:
-    """The suite in ``args.data_dir`` (generated unless complete); seconds and generator name."""
+def generate(args: Args) -> tuple[Path, float | None, str]:
+    """The suite in ``args.data_dir`` (generated unless complete); the seconds it took (None
+    where every set was complete already: a reused suite times nothing) and generator name."""
     out = Path(args.data_dir) / f"seed{args.seed}_scale{args.scale:g}"
     t0 = time.perf_counter()
-    force_data.generate_suite(
+    sets = force_data.generate_suite(
         out, seed=args.seed, scale=args.scale, workers=args.workers, backend=args.backend_spec()
     )
     source = "canny_twin.data.force_data"
-    return out, time.perf_counter() - t0, source
+    reused = all(m.get("skipped") for m in sets.values())
+    return out, None if reused else time.perf_counter() - t0, source
+
+
+def _generation_text(seconds: float | None) -> str:
+    return "reused, not generated" if seconds is None else f"{seconds:.1f} s"
 
 
 # --- Evaluation ---------------------------------------------------------------------------------
@@ -199,18 +207,22 @@ def _predict(filters: dict, data: ForceSet) -> dict[str, np.ndarray]:
     return preds
 
 
-def _time_update(filt, data: ForceSet, n: int = 3000) -> float:
-    """Mean microseconds per streaming ``update`` over n samples (after a warm-up)."""
+def _time_update(filt, data: ForceSet, n: int = 3000, repeats: int = 5) -> float:
+    """Microseconds per streaming ``update``: the median over ``repeats`` runs of the mean over
+    n samples (after a warm-up), so one run slowed by other work on the machine does not set
+    the figure."""
     filt.reset()
     for k in range(200):
         filt.update(data.ft[k], data.imu[k])
     ft, imu = data.ft[:n], data.imu[:n]
-    t0 = time.perf_counter()
-    for k in range(len(ft)):
-        filt.update(ft[k], imu[k])
-    us = (time.perf_counter() - t0) / len(ft) * 1e6
+    runs = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for k in range(len(ft)):
+            filt.update(ft[k], imu[k])
+        runs.append((time.perf_counter() - t0) / len(ft) * 1e6)
     filt.reset()
-    return us
+    return float(np.median(runs))
 
 
 # --- The stage ------------------------------------------------------------------------------------
@@ -399,7 +411,7 @@ def run(args: Args, write_replay=None) -> dict:
         raise ValueError("--residual is a comparison: it ships nothing (drop --ship/--ship-sweep)")
     res: dict = {"quick": args.quick, "seed": args.seed, "scale": args.scale}
     data_dir, res["generation_s"], res["data_source"] = generate(args)
-    print(f"suite in {data_dir} ({res['data_source']}): {res['generation_s']:.1f} s")
+    print(f"suite in {data_dir} ({res['data_source']}): {_generation_text(res['generation_s'])}")
     sets = {name: read_force_set(data_dir / f"{name}.h5") for name in FORCE_SETS}
     train, val = sets["vinyl_motion_train"], sets["vinyl_motion_val"]
     res["frames"] = {name: len(s) for name, s in sets.items()}
@@ -409,12 +421,12 @@ def run(args: Args, write_replay=None) -> dict:
     filters = {"unfiltered": Unfiltered(), "lowpass": lowpass, "kalman": kalman, "nn": nn_filter}
     res["kalman_update_us"] = _time_update(kalman, train)
     preds_by_floor = _evaluate_floors(filters, kalman_noimu, sets, res)
-    if args.residual:  # what the network makes of a press held still (issue 17's hands)
-        from canny_twin.studies.whole_body import steady_press_reading
+    from canny_twin.studies.whole_body import steady_press_reading
 
-        res["residual"] = True
-        res["steady_press"] = steady_press_reading(nn_filter.runtime)
-    else:
+    res["residual"] = args.residual
+    # what the network makes of a press held still (issue 17's hands; the reading's own 1.0)
+    res["steady_press"] = steady_press_reading(nn_filter.runtime)
+    if not args.residual:
         res["fig3_8"] = _memory_sweep(args, data_dir)
     res["targets"] = targets(res)
     if args.replay is not None and write_replay is not None and not args.residual:
@@ -449,8 +461,9 @@ def targets(res: dict) -> dict[str, bool]:
         "nn_carpet_le_1.5_vinyl": res["e_F.nn.carpet"] <= 1.5 * res["e_F.nn.vinyl"],
         "nn_invalid_motion_le_5pct": res["invalid_impact_pct.nn.motion"] <= 5.0,
         "tdnn_update_le_30us": res["tdnn_update_us"] <= 30.0,
-        "suite_generation_le_60_s": res["generation_s"] <= GENERATION_TARGET_S,
     }
+    if res.get("generation_s") is not None:  # only where the run generated the suite
+        met["suite_generation_le_60_s"] = res["generation_s"] <= GENERATION_TARGET_S
     if "tdnn_train_s" in res:
         met["tdnn_training_le_5_min"] = res["tdnn_train_s"] <= TRAINING_TARGET_S
     sweep = res.get("fig3_8")
@@ -524,7 +537,7 @@ def evaluate_shipped(args: Args, log=print) -> dict:
     args = Args(**{**vars(args), "quick": False}).resolved()
     res: dict = {"seed": args.seed, "scale": args.scale, "models": dict(SHIPPED)}
     data_dir, res["generation_s"], _ = generate(args)
-    log(f"suite (scale {args.scale:g}, seed {args.seed}) in {res['generation_s']:.1f} s")
+    log(f"suite (scale {args.scale:g}, seed {args.seed}): {_generation_text(res['generation_s'])}")
     filters = {"unfiltered": Unfiltered(), **shipped_filters()}
     trained = shipped.manifest(SHIPPED["nn"])["figures"]
     if "tdnn_train_s" in trained:  # the training time of the run that made the shipped TDNN

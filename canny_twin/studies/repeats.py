@@ -6,9 +6,9 @@ Every (chapter, seed) is a shard on the chosen backend (``--backend local|ray``,
 ``--address``), trained on one thread wherever it runs. Figures per seed, then mean and sample
 standard deviation (``results/repeats.json``):
 
-- ``force``: the TDNN of Sec. 3.4.2 (n = 10, IMU, 15 epochs) trained with seed s on the full
-  Table 3.1 suite of ``--force-data`` (generated with suite seed 0 when missing); its e_F on the
-  vinyl-motion test set and that over the shipped Kalman filter's (target <= 0.25);
+- ``force``: the TDNN of Sec. 3.4.2 (n = 10, IMU, the full run's epochs) trained with seed s on
+  the full Table 3.1 suite of ``--force-data`` (generated with suite seed 0 when missing); e_F on
+  the vinyl-motion test set and that over the shipped Kalman filter's (target <= 0.25);
 - ``collision``: the dilated FCN at the main job's quick budget (8,000 examples, 3 epochs)
   trained with seed s; its AP on the 9 test rooms against the occupancy map's;
 - ``push``: the chapter 5 twin study at the quick size (4 simulated participants, cycles 1 and 2
@@ -19,6 +19,7 @@ standard deviation (``results/repeats.json``):
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -31,7 +32,6 @@ from canny_twin.provenance import REPO, provenance
 
 RESULTS = REPO / "results"
 CHAPTERS = ("force", "collision", "push")
-FORCE_EPOCHS = 15  # the full run's TDNN (force_filters.Args: 15 epochs)
 
 
 def _force(job: tuple) -> dict:
@@ -39,10 +39,11 @@ def _force(job: tuple) -> dict:
     from canny_twin.learners.force_filters import read_force_set
     from canny_twin.learners.force_metrics import e_force
     from canny_twin.learners.tdnn import TDNNConfig, train_tdnn
+    from canny_twin.studies.force_filters import EPOCHS
 
     sets = {n: read_force_set(Path(data_dir) / f"{n}.h5") for n in
             ("vinyl_motion_train", "vinyl_motion_val", "vinyl_motion_test")}  # fmt: skip
-    cfg = TDNNConfig(epochs=FORCE_EPOCHS, seed=seed, threads=1)
+    cfg = TDNNConfig(epochs=EPOCHS, seed=seed, threads=1)  # the full run's TDNN
     filt, _ = train_tdnn(sets["vinyl_motion_train"], sets["vinyl_motion_val"], cfg)  # 1 thread
     test = sets["vinyl_motion_test"]
     w, _ = filt.filter_sequence(test.ft, test.imu, test.episode)
@@ -148,9 +149,20 @@ def main(argv: list[str] | None = None) -> dict:
         for key, v in res[chapter].items():
             if isinstance(v, dict):
                 print(f"{chapter} {key}: {v['mean']:.4g} +- {v['std']:.2g} over {len(seeds)} seeds")
+        res[chapter]["provenance"] = provenance()
     res["provenance"] = provenance()
     args.out.mkdir(parents=True, exist_ok=True)
     target = args.out / "repeats.json"
+    if set(args.chapters) != set(CHAPTERS) and target.exists():
+        # a run of some chapters keeps the others' last figures (same seeds), each with the
+        # provenance of the run that made it
+        previous = json.loads(target.read_text())
+        if previous.get("seeds") == seeds:
+            kept = [c for c in CHAPTERS if c not in args.chapters and c in previous]
+            for chapter in kept:
+                res[chapter] = previous[chapter]
+                res[chapter].setdefault("provenance", previous.get("provenance"))
+            res["chapters_kept_from_earlier_runs"] = kept
     write_json(target, res)
     print(f"wrote {target}")
     return res

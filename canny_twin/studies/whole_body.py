@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
 from pathlib import Path
 
@@ -128,6 +129,8 @@ def false_alarm_section(episodes: int, seconds: float, seed: int, log=print) -> 
 
 #: The steady presses of :func:`steady_press_reading`: heights above the floor (the stick's
 #: 0.4-1.2 m range and the hands' HAND_Z), forces (the stick's range and a hand's), N.
+#: A hand presses (its samples count in the TDNN's reading of hands), N.
+PRESS_MIN_N = 10.0
 STEADY_HEIGHTS_M = (0.5, 0.8, 1.05)
 STEADY_FORCES_N = (8.0, 25.0)
 STEADY_SAMPLES = 30  # three times the window (n = 10): the estimate has settled
@@ -191,7 +194,7 @@ def tdnn_reading_section(participants: int = 6, seed: int = 1, log=print) -> dic
             percept = shadow.read(reading)
             _, rotation = scene.twin.sensor_frame()
             h = float(np.linalg.norm(hand[:2]))
-            if h > 10.0:
+            if h > PRESS_MIN_N:
                 ratios[key].append(float(np.linalg.norm((rotation @ percept.wrench[:3])[:2]) / h))
                 raw[key].append(float(np.linalg.norm((rotation @ reading.ft[:3])[:2]) / h))
 
@@ -499,6 +502,11 @@ def _min_dist(rec) -> float:
 PUSH_AS_COLLISION_MAX_PCT = 5.0
 #: Episodes per participant and condition (the env draws the start offset within +-0.4 m).
 REACTION_PUSH_EPISODES = 2
+#: The conditions of ``reaction_push``: the study's v_c = k F on the F/T path, the same on the
+#: TDNN's estimate, and the reaction (on the TDNN's estimate too).
+REACTION_PUSH_CONDITIONS = ("study", "study_tdnn", "reaction")
+#: Base tilt bins (deg) of the TDNN's reading of the hands in ``reaction_push``.
+TILT_BINS_DEG = (0.0, 1.0, 3.0, 6.0, 15.0)
 MAX_PUSH_EPISODE_STEPS = 2000  # CannyPush-v0's registered TimeLimit: 40 s at 50 Hz
 
 
@@ -512,12 +520,18 @@ def reaction_push_episode(env, seed: int) -> dict:
     _, info = env.reset(seed=seed)
     policy = HallwayFollower(info["robot_xy"], info["goal_xy"], env.action_space.high)
     kinds, terminated, truncated, steps = [], False, False, 0
+    pressed: list[tuple[float, float]] = []  # (base tilt deg, TDNN |F| / hand |F|) under a hand
     while not (terminated or truncated) and steps < MAX_PUSH_EPISODE_STEPS:
         action = policy(env.twin.base_pose()).astype(np.float32)
         _, _, terminated, truncated, info = env.step(action)
         steps += 1
         if info.get("contact_type"):
             kinds.append(info["contact_type"])
+        percept = env.percept if env.percept is not None else env.feedback.last_percept
+        hand = float(np.linalg.norm(info["hand_force"][:2]))
+        if percept is not None and hand > PRESS_MIN_N:
+            pressed.append((math.degrees(env.twin.tilt()),
+                            float(np.linalg.norm(percept.wrench[:2])) / hand))  # fmt: skip
     return {
         "reached": bool(info["is_success"]),
         "tipped": bool(info["tipped"]),
@@ -526,6 +540,7 @@ def reaction_push_episode(env, seed: int) -> dict:
         "min_dist_m": float(info["min_person_distance"]),
         "time_s": steps * env.dt,
         "kinds": kinds,
+        "pressed": pressed,
     }
 
 
@@ -537,19 +552,33 @@ def reaction_push_participant(job: tuple) -> dict:
     from canny_twin.envs.push import CannyPushEnv
     from canny_twin.envs.reaction import ContactReaction
     from canny_twin.robot.contact_events import ContactTypeRuntime
-    from canny_twin.robot.perception import DEFAULT_ESTIMATOR, TDNNRuntime
+    from canny_twin.robot.perception import DEFAULT_ESTIMATOR, ContactPerception, TDNNRuntime
 
     index, seed, episodes, *rest = job
     tdnn, classifier, on_action = (rest + [None, None, False])[:3]
     perception = DEFAULT_ESTIMATOR if tdnn is None else TDNNRuntime.load(tdnn)
     out: dict = {}
-    for name, reaction in (("study", False), ("reaction", True)):
+    for name in REACTION_PUSH_CONDITIONS:
+        reaction, source = name == "reaction", "ft"
         if reaction and (classifier is not None or on_action):
             runtime = None if classifier is None else ContactTypeRuntime.load(classifier)
             reaction = ContactReaction(runtime=runtime, comply_on_action=bool(on_action))
-        env = CannyPushEnv(participant=index, reaction=reaction, perception=perception)
+        if name == "study_tdnn":  # the study's v_c = k F on the reaction's own perception
+            source = "tdnn" if tdnn is None else ContactPerception(perception)
+        env = CannyPushEnv(participant=index, reaction=reaction, perception=perception,
+                           force_source=source)  # fmt: skip
         out[name] = [reaction_push_episode(env, seed + 1000 * index + e) for e in range(episodes)]
         env.close()
+    return out
+
+
+def ratio_by_tilt(pressed: list[tuple[float, float]]) -> dict:
+    """The median TDNN |F| / hand |F| of the samples under a hand (pure), per base tilt bin of
+    :data:`TILT_BINS_DEG` (``"<lo>-<hi>"`` -> median or None, and the sample count)."""
+    out: dict = {}
+    for lo, hi in zip(TILT_BINS_DEG[:-1], TILT_BINS_DEG[1:], strict=True):
+        r = [ratio for tilt, ratio in pressed if lo <= tilt < hi]
+        out[f"{lo:g}-{hi:g}"] = {"median": float(np.median(r)) if r else None, "samples": len(r)}
     return out
 
 
@@ -563,6 +592,7 @@ def reaction_push_summary(episodes: list[dict]) -> dict:
     reached = [e["time_s"] for e in episodes if e["reached"]]
     return {
         "episodes": len(episodes),
+        "tdnn_over_hand_by_tilt": ratio_by_tilt([x for e in episodes for x in e["pressed"]]),
         "reached_pct": 100.0 * float(np.mean([e["reached"] for e in episodes])),
         "tipped_pct": 100.0 * float(np.mean([e["tipped"] for e in episodes])),
         "stopped_pct": 100.0 * float(np.mean([e["stopped"] for e in episodes])),
@@ -593,7 +623,7 @@ def reaction_push_section(
     out: dict = {"participants": participants, "episodes_per_participant": REACTION_PUSH_EPISODES,
                  "tdnn_runtime": extra[0], "contact_runtime": extra[1],
                  "comply_on_action": comply_on_action}  # fmt: skip
-    for name in ("study", "reaction"):
+    for name in REACTION_PUSH_CONDITIONS:
         out[name] = summary = reaction_push_summary([e for r in runs for e in r[name]])
         log(
             f"reaction in the hallway, {name:8s}: reached {summary['reached_pct']:.0f} %, "
