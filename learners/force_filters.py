@@ -232,6 +232,19 @@ class ForceSet:
             values[f.name] = v[mask_or_slice] if isinstance(v, np.ndarray) else v
         return ForceSet(**values)
 
+    def concat(self, other: ForceSet) -> ForceSet:
+        """This set's frames, then ``other``'s, whose episode ids move past this set's (an
+        episode never spans the two); twist and command kept only where both sets have them."""
+        values: dict = {"name": f"{self.name}+{other.name}"}
+        for f in fields(self):
+            a, b = getattr(self, f.name), getattr(other, f.name)
+            if f.name == "name":
+                continue
+            if f.name == "episode":
+                b = np.asarray(b) + (int(np.max(a)) + 1 if len(a) else 0)
+            values[f.name] = None if a is None or b is None else np.concatenate([a, b])
+        return ForceSet(**values)
+
     def first_episodes(self, frames: int) -> ForceSet:
         """The whole episodes from the start that together hold about ``frames`` frames."""
         stop = 0

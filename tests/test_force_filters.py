@@ -363,3 +363,24 @@ def test_a_residual_tdnn_adds_the_reading_back_in_every_form(tmp_path) -> None:
     np.testing.assert_allclose(old.filter_sequence(data.ft, data.imu, data.episode)[0],
                                plain.filter_sequence(data.ft, data.imu, data.episode)[0],
                                atol=1e-5)  # fmt: skip
+
+
+def test_two_sets_concatenate_without_sharing_an_episode() -> None:
+    # the hands' sets join the stick's for training (--hands): the second set's episode ids move
+    # past the first's, so no TDNN window spans the two; fields missing in either are dropped
+    a, b = _synthetic(100, seed=1, episodes=2), _synthetic(60, seed=2, episodes=3)
+    both = a.concat(b)
+    assert len(both) == 160 and both.twist is None
+    np.testing.assert_array_equal(both.ft, np.vstack([a.ft, b.ft]))
+    assert set(both.episode[:100]) == {0, 1} and set(both.episode[100:]) == {2, 3, 4}
+    np.testing.assert_array_equal(both.contact[100:], b.contact)
+
+
+def test_comparison_runs_name_their_files_and_ship_nothing() -> None:
+    from canny_twin.studies import force_filters as ff
+
+    assert ff._stem(ff.Args(hands=True, residual=True)) == "force_filters_residual_hands"
+    assert ff.comparison_runtime(ff.Args(hands=True)).name == "tdnn_hands.npz"
+    assert ff._stem(ff.Args()) == "force_filters" and not ff._comparison(ff.Args())
+    with pytest.raises(ValueError, match="comparisons: they ship nothing"):
+        ff.run(ff.Args(hands=True, ship=True))

@@ -71,6 +71,7 @@ class CannyTwin:
         self._noisy = bool(self._sigmas.any())
         self.seed_noise(seed)
         self._twist = (0.0, 0.0, 0.0)  # the executed (limited) twist command
+        self._robot_body_set = frozenset(self.ids.robot_bodies)
         self.ft_bias = np.zeros(6)
         self.control_dt = C.FRAME_SKIP * self.model.opt.timestep
         self._rest_state: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -216,6 +217,37 @@ class CannyTwin:
         mount point, with the axes of the tower flange the reading is expressed in."""
         site, tower = self.ids.ft_site, self.ids.tower_body
         return self.data.site_xpos[site].copy(), self.data.xmat[tower].reshape(3, 3).copy()
+
+    def shell_contact_wrench(self) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Ground truth of what touches the shell: (wrench (6,), impact point (3,), contact), in
+        the sensor frame, the wrench (F, r x F) about the sensor origin, summed over every
+        contact between the shell and a body that is not the robot's (a hand, a torso, a wall),
+        the point that of the strongest of them (NaN without contact). The force stick's
+        ``ground_truth`` gives the same for its tip alone."""
+        m, d = self.model, self.data
+        shell, robot = self.ids.shell_geom, self._robot_body_set
+        origin, rotation = self.sensor_frame()
+        wrench, point, strongest = np.zeros(6), np.full(3, np.nan), 0.0
+        force6 = np.empty(6)
+        for c in range(d.ncon):
+            con = d.contact[c]
+            g1, g2 = int(con.geom[0]), int(con.geom[1])
+            if shell not in (g1, g2):
+                continue
+            other = g1 if g2 == shell else g2
+            if int(m.geom_bodyid[other]) in robot:
+                continue
+            mujoco.mj_contactForce(m, d, c, force6)
+            f_world = con.frame.reshape(3, 3).T @ force6[:3]  # force of geom1 on geom2
+            if g1 == shell:
+                f_world = -f_world
+            f = rotation.T @ f_world
+            r = rotation.T @ (con.pos - origin)
+            wrench[:3] += f
+            wrench[3:] += np.cross(r, f)
+            if np.linalg.norm(f) > strongest:
+                strongest, point = float(np.linalg.norm(f)), r
+        return wrench, point, strongest > 0.0
 
     # --- external wrench (force stick, tests) ---------------------------------------------------
     def apply_force(self, point_world: np.ndarray, force_world: np.ndarray) -> None:

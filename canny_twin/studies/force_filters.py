@@ -125,6 +125,12 @@ class Args:
     steady presses) and its runtime to ``runs/force_filters/tdnn_residual.npz`` (for
     ``whole_body.py --sections push --tdnn-runtime``); no sweep, plots, replay or shipping (a
     comparison, not the chapter's run)."""
+    hands: bool = False
+    """Train the TDNN on the hallway's hand presses too (:mod:`canny_twin.data.hand_presses`,
+    generated into ``<data-dir>/hands_seed<seed>`` unless complete), beside the stick's suite,
+    and report every filter's e_F on the hands' test set: ``force_filters_hands.json`` (with
+    ``--residual``: ``force_filters_residual_hands.json``) and its runtime to
+    ``runs/force_filters/tdnn_hands.npz``; a comparison, as ``--residual``."""
     export_runtime: bool = False
     """Only derive ``models/force_tdnn_runtime.npz`` (the environments' contact perception,
     :mod:`canny_twin.robot.perception`) from the shipped ``force_tdnn`` checkpoint, and exit."""
@@ -156,6 +162,7 @@ class Args:
             replay_seconds=self.replay_seconds,
             ship=self.ship,
             residual=self.residual,
+            hands=self.hands,
             ship_sweep=self.ship_sweep,
             export_runtime=self.export_runtime,
         )
@@ -267,8 +274,19 @@ def _fit_kalman(args: Args, train: ForceSet, res: dict):
 
 
 def _stem(args: Args) -> str:
-    """The name the run's results and checkpoint start with (``--residual``: a comparison)."""
-    return "force_filters_residual" if args.residual else "force_filters"
+    """The name the run's results and checkpoint start with (``--residual``, ``--hands``: a
+    comparison's)."""
+    return "force_filters" + "_residual" * args.residual + "_hands" * args.hands
+
+
+def _comparison(args: Args) -> bool:
+    """A comparison run (``--residual``, ``--hands``): no sweep, plots, replay or shipping."""
+    return args.residual or args.hands
+
+
+def comparison_runtime(args: Args) -> Path:
+    """Where a comparison writes its network's runtime (for ``whole_body.py --tdnn-runtime``)."""
+    return REPO / "runs" / "force_filters" / f"tdnn{_stem(args).removeprefix('force_filters')}.npz"
 
 
 def _train_nn(args: Args, train: ForceSet, val: ForceSet, res: dict):
@@ -281,12 +299,30 @@ def _train_nn(args: Args, train: ForceSet, val: ForceSet, res: dict):
     res["tdnn_update_us"] = _time_update(nn_filter, train)
     args.results_dir.mkdir(parents=True, exist_ok=True)
     save_checkpoint(nn_filter, args.results_dir / f"{_stem(args)}_tdnn.pt", train_s=info.train_s)
-    if args.residual:  # its runtime, for whole_body.py --sections push --tdnn-runtime
-        runtime = export_runtime(nn_filter, RESIDUAL_RUNTIME)
+    if _comparison(args):  # its runtime, for whole_body.py --sections push --tdnn-runtime
+        runtime = export_runtime(nn_filter, comparison_runtime(args))
         res["runtime"] = str(runtime.relative_to(REPO) if runtime.is_relative_to(REPO) else runtime)
     print(f"tdnn: {info.train_s:.1f} s training, best epoch {info.best_epoch}, "
           f"update {res['tdnn_update_us']:.1f} us")  # fmt: skip
     return nn_filter
+
+
+def _hand_sets(args: Args, data_dir: Path, res: dict) -> dict[str, ForceSet]:
+    """The hand-press sets (generated unless complete) in ``<data-dir>/hands_seed<seed>``."""
+    from canny_twin.data import hand_presses
+
+    folder = Path(args.data_dir) / f"hands_seed{args.seed}"
+    out, t0 = {}, time.perf_counter()
+    for name in hand_presses.SETS:
+        path = folder / f"{name}.h5"
+        if not hand_presses.is_complete(path, name, args.seed):
+            hand_presses.generate(folder, name, seed=args.seed, backend=args.backend_spec())
+        out[name] = read_force_set(path)
+    res["hands"] = {"dir": str(folder), "frames": {k: len(v) for k, v in out.items()},
+                    "contact_frames": {k: int(v.contact.sum()) for k, v in out.items()},
+                    "s": time.perf_counter() - t0}  # fmt: skip
+    print(f"hand presses in {folder}: {res['hands']['frames']} frames")
+    return out
 
 
 def _evaluate_floors(filters: dict, kalman_noimu, sets: dict, res: dict) -> dict:
@@ -343,8 +379,6 @@ SWEEP_SHIP_COMMAND = (
 
 
 SWEEP_SETS = ("vinyl_motion_train", "vinyl_motion_val", "vinyl_motion_test")
-#: Where ``--residual`` writes its network's runtime (not shipped: a comparison).
-RESIDUAL_RUNTIME = REPO / "runs" / "force_filters" / "tdnn_residual.npz"
 
 
 def _memory_sweep(args: Args, data_dir: Path) -> dict:
@@ -407,8 +441,10 @@ def run(args: Args, write_replay=None) -> dict:
     args = args.resolved()
     if args.export_runtime:
         return {"runtime_manifest": str(ship_runtime())}
-    if args.residual and (args.ship or args.ship_sweep):
-        raise ValueError("--residual is a comparison: it ships nothing (drop --ship/--ship-sweep)")
+    if _comparison(args) and (args.ship or args.ship_sweep):
+        raise ValueError(
+            "--residual and --hands are comparisons: they ship nothing (drop --ship/--ship-sweep)"
+        )
     res: dict = {"quick": args.quick, "seed": args.seed, "scale": args.scale}
     data_dir, res["generation_s"], res["data_source"] = generate(args)
     print(f"suite in {data_dir} ({res['data_source']}): {_generation_text(res['generation_s'])}")
@@ -417,19 +453,29 @@ def run(args: Args, write_replay=None) -> dict:
     res["frames"] = {name: len(s) for name, s in sets.items()}
     lowpass = _fit_lowpass(train, res)
     kalman, kalman_noimu = _fit_kalman(args, train, res)
-    nn_filter = _train_nn(args, train, val, res)
+    hands = _hand_sets(args, data_dir, res) if args.hands else None
+    if hands is not None:  # the TDNN learns from both; the lowpass and Kalman fits stay the stick's
+        nn_filter = _train_nn(args, train.concat(hands["hands_train"]),
+                              val.concat(hands["hands_val"]), res)  # fmt: skip
+    else:
+        nn_filter = _train_nn(args, train, val, res)
     filters = {"unfiltered": Unfiltered(), "lowpass": lowpass, "kalman": kalman, "nn": nn_filter}
     res["kalman_update_us"] = _time_update(kalman, train)
     preds_by_floor = _evaluate_floors(filters, kalman_noimu, sets, res)
+    if hands is not None:  # every filter, and the shipped TDNN, on the hands' test set
+        test = hands["hands_test"]
+        others = {"nn_shipped": shipped_filters()["nn"]}
+        for name, pred in _predict({**filters, **others}, test).items():
+            res[f"e_F.{name}.hands"] = e_force(pred, test.wrench)
     from canny_twin.studies.whole_body import steady_press_reading
 
     res["residual"] = args.residual
     # what the network makes of a press held still (issue 17's hands; the reading's own 1.0)
     res["steady_press"] = steady_press_reading(nn_filter.runtime)
-    if not args.residual:
+    if not _comparison(args):
         res["fig3_8"] = _memory_sweep(args, data_dir)
     res["targets"] = targets(res)
-    if args.replay is not None and write_replay is not None and not args.residual:
+    if args.replay is not None and write_replay is not None and not _comparison(args):
         # a fresh episode (seed not in the suite); resets the filters
         args.replay.parent.mkdir(parents=True, exist_ok=True)
         summary = write_replay(
@@ -445,7 +491,7 @@ def run(args: Args, write_replay=None) -> dict:
     _write_json(args.results_dir / f"{_stem(args)}.json", res)
     if args.ship:
         ship(res, args.results_dir / "force_filters_tdnn.pt", args)
-    if args.fig and not args.residual:
+    if args.fig and not _comparison(args):
         _plots(args.results_dir, res, sets, preds_by_floor, filters)
     _print_table(res)
     return res

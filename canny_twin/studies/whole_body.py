@@ -165,15 +165,17 @@ def steady_press_reading(runtime=None) -> dict:
     return out
 
 
-def tdnn_reading_section(participants: int = 6, seed: int = 1, log=print) -> dict:
+def tdnn_reading_section(participants: int = 6, seed: int = 1, log=print,
+                         tdnn_runtime: Path | None = None) -> dict:  # fmt: skip
     """The TDNN's estimate of the simulated people's presses, beside the hands' true force: a
     shadow perception takes its own reading (its own noise draw, so the passes are not bit for
     bit those of the push section) of each step of push following on the F/T path, for cycle 1's
     two passes of each participant (the robot drives and yields), and for a press on a standing
     robot (a 25 N participant beside it, wheels holding still). Medians of |estimate| / |hand|,
     and of the tared F/T reading's planar force / |hand|, over the samples where the hand
-    presses with more than 10 N."""
-    from canny_twin.robot.perception import ContactPerception
+    presses with more than 10 N. ``tdnn_runtime``: read with that TDNN runtime (.npz) instead
+    of the shipped one."""
+    from canny_twin.robot.perception import ContactPerception, TDNNRuntime
     from canny_twin.scenes import hallway, passing
     from canny_twin.scenes import people as people_model
 
@@ -183,7 +185,8 @@ def tdnn_reading_section(participants: int = 6, seed: int = 1, log=print) -> dic
     raw: dict[str, list[float]] = {"driving": [], "standing": []}  # the tared F/T reading
 
     def reader(key: str):
-        shadow = ContactPerception("tdnn")
+        estimator = "tdnn" if tdnn_runtime is None else TDNNRuntime.load(tdnn_runtime)
+        shadow = ContactPerception(estimator)
         started = []
 
         def on_step(scene, hand) -> None:
@@ -221,7 +224,9 @@ def tdnn_reading_section(participants: int = 6, seed: int = 1, log=print) -> dic
     out: dict = {f"tdnn_over_hand.{key}": median(v) for key, v in ratios.items()}
     out.update({f"raw_over_hand.{key}": median(v) for key, v in raw.items()})
     out.update({f"samples.{key}": len(v) for key, v in ratios.items()})
-    out["steady_press"] = steady = steady_press_reading()
+    out["steady_press"] = steady = steady_press_reading(
+        None if tdnn_runtime is None else TDNNRuntime.load(tdnn_runtime)
+    )
     log(
         f"TDNN / force of a steady press normal to a face, ideal reading: "
         f"{steady['min']:.2f}-{steady['max']:.2f} over faces, heights "
@@ -717,8 +722,10 @@ def main(argv: list[str] | None = None) -> dict:
     if budgets["epochs"] < 1 or not 1 <= budgets["participants"] <= 13:
         parser.error("--epochs >= 1, 1 <= --participants <= 13")
     if args.tdnn_runtime is not None:
-        if not set(args.sections) <= {"push", "reaction_push"}:
-            parser.error("--tdnn-runtime goes with --sections push and/or reaction_push only")
+        if not set(args.sections) <= {"push", "reaction_push", "tdnn_reading"}:
+            parser.error(
+                "--tdnn-runtime goes with --sections push, reaction_push and tdnn_reading only"
+            )
         for path in (args.tdnn_runtime, args.contact_runtime):
             if path is not None and not path.is_file():
                 parser.error(f"no file {path}")
@@ -741,7 +748,8 @@ def main(argv: list[str] | None = None) -> dict:
                 budgets["examples"], budgets["epochs"], args.seed, args.data, backend
             )
         elif section == "tdnn_reading":
-            res[section] = tdnn_reading_section(min(6, budgets["participants"]), args.seed + 1)
+            res[section] = tdnn_reading_section(min(6, budgets["participants"]), args.seed + 1,
+                                                tdnn_runtime=args.tdnn_runtime)  # fmt: skip
         elif section == "reaction":
             res[section] = reaction_section(budgets["episodes"], budgets["seconds"], args.seed)
         elif section == "reaction_push":
