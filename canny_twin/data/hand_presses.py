@@ -3,7 +3,7 @@
 
 The TDNN of chapter 3 learns from the force stick's presses on a robot that drives (Table 3.1)
 and reads the hallway's hands low, lower still as the base tilts under a press
-(``benchmarks/whole_body.py --sections reaction_push``: 0.75 of the hand's force upright, 0.45
+(``benchmarks/whole_body.py --sections reaction_push``: 0.75 of the hand's force upright, 0.46
 beyond 6 deg); push following on it tips the robot. These sets are what the stick never gives:
 a person's hand pressing a robot that follows the push, and a robot that yields too little and
 tilts. Each episode is one pass of the study's hallway (``scenes.passing``): the robot starts

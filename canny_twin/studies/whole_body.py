@@ -127,10 +127,10 @@ def false_alarm_section(episodes: int, seconds: float, seed: int, log=print) -> 
 # --- how the TDNN reads a simulated hand ---------------------------------------------------------
 
 
-#: The steady presses of :func:`steady_press_reading`: heights above the floor (the stick's
-#: 0.4-1.2 m range and the hands' HAND_Z), forces (the stick's range and a hand's), N.
 #: A hand presses (its samples count in the TDNN's reading of hands), N.
 PRESS_MIN_N = 10.0
+#: The steady presses of :func:`steady_press_reading`: heights above the floor (the stick's
+#: 0.4-1.2 m range and the hands' HAND_Z), forces (the stick's range and a hand's), N.
 STEADY_HEIGHTS_M = (0.5, 0.8, 1.05)
 STEADY_FORCES_N = (8.0, 25.0)
 STEADY_SAMPLES = 30  # three times the window (n = 10): the estimate has settled
@@ -534,9 +534,10 @@ def reaction_push_episode(env, seed: int) -> dict:
             kinds.append(info["contact_type"])
         percept = env.percept if env.percept is not None else env.feedback.last_percept
         hand = float(np.linalg.norm(info["hand_force"][:2]))
-        if percept is not None and hand > PRESS_MIN_N:
-            pressed.append((math.degrees(env.twin.tilt()),
-                            float(np.linalg.norm(percept.wrench[:2])) / hand))  # fmt: skip
+        if percept is not None and hand > PRESS_MIN_N:  # both planar in the world, as the hand's
+            _, rotation = env.twin.sensor_frame()
+            estimate = float(np.linalg.norm((rotation @ percept.wrench[:3])[:2]))
+            pressed.append((math.degrees(env.twin.tilt()), estimate / hand))
     return {
         "reached": bool(info["is_success"]),
         "tipped": bool(info["tipped"]),
