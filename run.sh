@@ -84,21 +84,27 @@ choose_gl() {  # export a MUJOCO_GL that renders headless in venv $1
   export MUJOCO_GL=egl
 }
 
-setup() {  # .venv holds exactly requirements.lock plus this package (editable)
-  local venv=.venv stamp=.venv/.canny-twin-installed want
+locked_venv() {  # locked_venv DIR GB LABEL REQS [PINS...]: DIR holds the requirements file REQS
+  # (+ PINS) and this package (editable), reinstalled when the lock or pyproject changes
+  local venv="$1" gb="$2" label="$3" reqs="$4"; shift 4
+  local stamp="$venv/.canny-twin-installed" want
   want="$(cat "$LOCK" pyproject.toml | sha256sum | cut -d' ' -f1)"
   if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
-    say "$venv already holds $LOCK ($(grep -c '==' "$LOCK") packages)"
+    say "$venv already holds $label"
   else
-    need_disk "$venv" 3
+    need_disk "$venv" "$gb"
     make_venv "$venv"
-    say "installing $LOCK ($(grep -c '==' "$LOCK") pinned packages) into $venv"
-    pip_quiet "$venv" install -r "$LOCK"
+    say "installing $label into $venv"
+    pip_quiet "$venv" install -r "$reqs" "$@"
     pip_quiet "$venv" install --no-deps -e .
     pip_quiet "$venv" check
     echo "$want" >"$stamp"
   fi
   choose_gl "$venv"
+}
+
+setup() {  # .venv holds exactly requirements.lock plus this package (editable)
+  locked_venv .venv 3 "$LOCK ($(grep -c '==' "$LOCK") pinned packages)" "$LOCK"
 }
 
 newest() {  # .venv-newest: the newest versions pyproject allows, torch pinned as above
@@ -117,22 +123,12 @@ newest() {  # .venv-newest: the newest versions pyproject allows, torch pinned a
 }
 
 vision() {  # .venv-vision: the lock with torch 2.14.1 + torchvision 0.29.1 (see VISION_TORCH)
-  local venv=.venv-vision stamp=.venv-vision/.canny-twin-installed want
-  want="$(cat "$LOCK" pyproject.toml | sha256sum | cut -d' ' -f1)"
-  if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
-    say "$venv already holds $LOCK with $VISION_TORCH"
-  else
-    need_disk "$venv" 8
-    make_venv "$venv"
-    say "installing $LOCK with $VISION_TORCH into $venv (5.5 GB, a few minutes)"
-    grep -v '^torch==' "$LOCK" >"$venv/lock-without-torch.txt"
-    # shellcheck disable=SC2086  # two pins
-    pip_quiet "$venv" install -r "$venv/lock-without-torch.txt" $VISION_TORCH
-    pip_quiet "$venv" install --no-deps -e .
-    pip_quiet "$venv" check
-    echo "$want" >"$stamp"
-  fi
-  choose_gl "$venv"
+  local reqs
+  reqs="$(mktemp)"
+  grep -v '^torch==' "$LOCK" >"$reqs"
+  # shellcheck disable=SC2086  # two pins
+  locked_venv .venv-vision 8 "$LOCK with $VISION_TORCH (5.5 GB, a few minutes)" "$reqs" $VISION_TORCH
+  rm -f "$reqs"
 }
 
 lock() {  # resolve pyproject (+ extra pins) in a scratch venv and write requirements.lock
