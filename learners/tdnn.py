@@ -212,11 +212,26 @@ def _check_set(name: str, data: ForceSet) -> None:
             raise ValueError(f"{name}.{field} has {len(getattr(data, field))} frames, ft has {n}")
 
 
+#: The fields a warm start must share with the network it starts from (the architecture).
+_SHAPE_FIELDS = ("memory", "use_imu", "hidden", "head", "residual")
+
+
 def train_tdnn(
-    train: ForceSet, val: ForceSet | None = None, config: TDNNConfig | None = None
+    train: ForceSet,
+    val: ForceSet | None = None,
+    config: TDNNConfig | None = None,
+    init: TDNNFilter | None = None,
 ) -> tuple[TDNNFilter, TrainResult]:
-    """Train the TDNN on ``train`` (Eq. 3.30-3.31), keeping the epoch best on ``val``."""
+    """Train the TDNN on ``train`` (Eq. 3.30-3.31), keeping the epoch best on ``val``.
+
+    ``init``: start from that trained filter's weights and keep its input normalization and
+    target units (a fine-tuning; ``config`` must have its architecture, and usually a smaller
+    ``lr``), so what it learned is kept where the new data do not contradict it."""
     config = config or TDNNConfig()
+    if init is not None:
+        differ = [f for f in _SHAPE_FIELDS if getattr(init.config, f) != getattr(config, f)]
+        if differ:
+            raise ValueError(f"a warm start needs the init network's {differ} in the config")
     for name, data in (("train", train), ("val", val)):
         if data is not None:
             _check_set(name, data)
@@ -243,6 +258,8 @@ def train_tdnn(
         spread = np.sqrt(np.mean(wrench[contact] ** 2, axis=0)) if contact.any() else 1.0
         scale_np = np.maximum(spread, 1e-3) * np.ones(6, dtype=np.float32)
         scale_np = scale_np.astype(np.float32)
+        if init is not None:  # the units the network was trained in
+            mean, std, scale_np = init.mean, init.std, init.target_scale
         x = torch.from_numpy((x_raw - mean) / std)
         target = wrench - reading if config.residual else wrench
         y = torch.from_numpy((target / scale_np).astype(np.float32))
@@ -251,6 +268,8 @@ def train_tdnn(
         if val is not None:
             xv = torch.from_numpy((windows(val.ft, val.imu, val.episode, config) - mean) / std)
         model = TDNN(config)
+        if init is not None:
+            model.load_state_dict(init.model.state_dict())
         opt = torch.optim.SGD(
             model.parameters(), lr=config.lr, momentum=config.momentum,
             weight_decay=config.weight_decay,

@@ -3,6 +3,7 @@ filter recovering a constant wrench, streaming equal to batch, and the metrics b
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -384,3 +385,20 @@ def test_comparison_runs_name_their_files_and_ship_nothing() -> None:
     assert ff._stem(ff.Args()) == "force_filters" and not ff._comparison(ff.Args())
     with pytest.raises(ValueError, match="comparisons: they ship nothing"):
         ff.run(ff.Args(hands=True, ship=True))
+
+
+def test_a_warm_start_keeps_the_network_and_its_units_and_refuses_another_shape() -> None:
+    from canny_twin.learners.tdnn import TDNNConfig, train_tdnn
+
+    data = _synthetic(300, seed=4)
+    cfg = TDNNConfig(memory=2, hidden=16, head=8, epochs=2)
+    base, _ = train_tdnn(data, config=cfg)
+    other = _synthetic(300, seed=9)  # other data: other normalization if computed anew
+    tuned, _ = train_tdnn(other, config=dataclasses.replace(cfg, lr=1e-9, epochs=1), init=base)
+    np.testing.assert_array_equal(tuned.mean, base.mean)
+    np.testing.assert_array_equal(tuned.target_scale, base.target_scale)
+    a = base.filter_sequence(data.ft, data.imu, data.episode)[0]
+    b = tuned.filter_sequence(data.ft, data.imu, data.episode)[0]
+    np.testing.assert_allclose(b, a, atol=1e-3)  # a vanishing rate: the same estimates
+    with pytest.raises(ValueError, match="warm start needs"):
+        train_tdnn(other, config=dataclasses.replace(cfg, hidden=32), init=base)

@@ -22,6 +22,7 @@ Usage: ``python benchmarks/force_filters.py [--quick] [--seed 0] [--scale 1.0]``
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -131,6 +132,10 @@ class Args:
     and report every filter's e_F on the hands' test set: ``force_filters_hands.json`` (with
     ``--residual``: ``force_filters_residual_hands.json``) and its runtime to
     ``runs/force_filters/tdnn_hands.npz``; a comparison, as ``--residual``."""
+    finetune: bool = False
+    """With ``--hands``: start from the shipped TDNN (its weights, input normalization and
+    target units) at a tenth of the learning rate instead of from scratch, so the stick's
+    chapter keeps what it learned (``_finetune`` in the file names)."""
     export_runtime: bool = False
     """Only derive ``models/force_tdnn_runtime.npz`` (the environments' contact perception,
     :mod:`canny_twin.robot.perception`) from the shipped ``force_tdnn`` checkpoint, and exit."""
@@ -163,6 +168,7 @@ class Args:
             ship=self.ship,
             residual=self.residual,
             hands=self.hands,
+            finetune=self.finetune,
             ship_sweep=self.ship_sweep,
             export_runtime=self.export_runtime,
         )
@@ -276,7 +282,8 @@ def _fit_kalman(args: Args, train: ForceSet, res: dict):
 def _stem(args: Args) -> str:
     """The name the run's results and checkpoint start with (``--residual``, ``--hands``: a
     comparison's)."""
-    return "force_filters" + "_residual" * args.residual + "_hands" * args.hands
+    suffix = "_residual" * args.residual + "_hands" * args.hands + "_finetune" * args.finetune
+    return "force_filters" + suffix
 
 
 def _comparison(args: Args) -> bool:
@@ -292,7 +299,11 @@ def comparison_runtime(args: Args) -> Path:
 def _train_nn(args: Args, train: ForceSet, val: ForceSet, res: dict):
     """The TDNN (Sec. 3.4.2), its training time and update time; its checkpoint in results."""
     config = TDNNConfig(epochs=args.epochs, seed=args.seed, residual=args.residual)
-    nn_filter, info = train_tdnn(train, val, config)
+    init = None
+    if args.finetune:  # the shipped network, in its own form, at a tenth of the rate
+        init = shipped_filters()["nn"]
+        config = dataclasses.replace(config, residual=init.config.residual, lr=config.lr / 10)
+    nn_filter, info = train_tdnn(train, val, config, init=init)
     res["tdnn_train_s"] = info.train_s
     res["tdnn_train_s_per_epoch"] = info.train_s / max(1, config.epochs)
     res["tdnn_best_epoch"] = info.best_epoch
@@ -441,6 +452,8 @@ def run(args: Args, write_replay=None) -> dict:
     args = args.resolved()
     if args.export_runtime:
         return {"runtime_manifest": str(ship_runtime())}
+    if args.finetune and not args.hands:
+        raise ValueError("--finetune goes with --hands (it fine-tunes on the hands' sets)")
     if _comparison(args) and (args.ship or args.ship_sweep):
         raise ValueError(
             "--residual and --hands are comparisons: they ship nothing (drop --ship/--ship-sweep)"
