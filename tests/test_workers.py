@@ -55,3 +55,24 @@ def test_a_stopped_generation_leaves_no_orphan_writing(tmp_path: Path, sig) -> N
     assert len(finished) < 2, "the stop came after the work: nothing was interrupted"
     for name in finished:  # a set that is there finished before the stop, and verifies
         load(tmp_path / f"{name}.h5")
+
+
+def _sleep() -> None:
+    time.sleep(30)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="fork")
+def test_a_worker_forked_inside_the_block_dies_of_sigterm_as_by_default() -> None:
+    # it inherits the parent's stop handler; raising Stopped there unwound the worker's own loop
+    # instead of ending it, and the parent's pool.terminate() waited on it forever
+    import multiprocessing
+
+    from canny_twin.workers import stop_on_signals
+
+    with stop_on_signals():
+        child = multiprocessing.get_context("fork").Process(target=_sleep)
+        child.start()
+        time.sleep(0.2)
+        child.terminate()  # SIGTERM
+        child.join(10)
+    assert child.exitcode == -signal.SIGTERM
