@@ -60,7 +60,7 @@ from canny_twin.provenance import sha256, versions
 from canny_twin.robot import constants as C
 from canny_twin.robot.geometry import impact_point_hexagon
 from canny_twin.robot.grid_map import UNKNOWN, Grid
-from canny_twin.robot.perception import ContactPerception
+from canny_twin.robot.perception import ContactPerception, shipped_runtime_sha256
 from canny_twin.scenes.mapping import (
     front_point,
     ground_truth_map,
@@ -201,17 +201,8 @@ class CollisionConfig:
             if fields[key] is None:
                 del fields[key]
         if self.perception == "tdnn":  # the data are the shipped TDNN's as much as the rooms':
-            fields["perception_sha256"] = _shipped_runtime_sha256()  # a re-shipped one is new
+            fields["perception_sha256"] = shipped_runtime_sha256()  # a re-shipped one is new
         return json.dumps(fields, sort_keys=True)
-
-
-def _shipped_runtime_sha256() -> str:
-    """The sha256 of the shipped TDNN runtime ``perception="tdnn"`` perceives with (verified
-    against its manifest)."""
-    from canny_twin.model_store import verified_file
-    from canny_twin.robot.perception import SHIPPED_RUNTIME
-
-    return sha256(verified_file(SHIPPED_RUNTIME))
 
 
 def hexagon_point(

@@ -73,7 +73,7 @@ from canny_twin.robot.contact_events import (  # noqa: F401  (the dataset's name
     channels,
     onsets,
 )
-from canny_twin.robot.perception import ContactPerception, TDNNRuntime
+from canny_twin.robot.perception import ContactPerception, TDNNRuntime, shipped_runtime_sha256
 from canny_twin.scenes.force_stick import PressConfig
 from canny_twin.scenes.rooms import split_seeds
 
@@ -339,10 +339,7 @@ def perception_sha256(config: ContactTypesConfig) -> str:
     perception's as much as the scenes', so a re-shipped TDNN makes a stored dataset stale."""
     if config.tdnn_runtime is not None:
         return sha256(Path(config.tdnn_runtime))
-    from canny_twin.model_store import verified_file
-    from canny_twin.robot.perception import SHIPPED_RUNTIME
-
-    return sha256(verified_file(SHIPPED_RUNTIME))
+    return shipped_runtime_sha256()
 
 
 def stale_reason(folder: str | Path, config: ContactTypesConfig) -> str | None:

@@ -291,6 +291,15 @@ def exceeds(force, threshold: float) -> bool:
 _RUNTIME_CACHE: dict[str, TDNNRuntime] = {}
 
 
+def shipped_runtime_sha256() -> str:
+    """The sha256 of the shipped TDNN runtime (``"tdnn"``), after its file is verified against
+    its manifest: what a dataset perceived with it records, so a re-shipped TDNN makes it stale."""
+    from canny_twin.model_store import manifest, verified_file
+
+    verified_file(SHIPPED_RUNTIME)
+    return manifest(SHIPPED_RUNTIME)["sha256"]
+
+
 def make_estimator(spec: str | ExternalForceEstimator | None) -> ExternalForceEstimator:
     """The estimator a name or object stands for: ``"tdnn"`` a fresh copy of the shipped TDNN
     (the file is read and verified once per process), ``"raw"`` or ``None`` the tared reading,

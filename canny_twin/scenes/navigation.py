@@ -216,7 +216,6 @@ class ForceFeedback:
                 f"force source must be one of {FORCE_SOURCES}, a filter with update(ft, imu) and "
                 f"reset(), or a callable (reading, rotation) -> force, got {self.source!r}"
             )
-        self.last_percept = None  # a TDNN source's perception of the last force (diagnostics)
         self._ft = FtForceFilter() if self.source == "ft" else None
         self._contact = ContactForceFilter() if self.source == "contact" else None
         self._perception = ContactPerception("tdnn") if self.source == "tdnn" else None

@@ -301,7 +301,7 @@ def _train_nn(args: Args, train: ForceSet, val: ForceSet, res: dict):
     config = TDNNConfig(epochs=args.epochs, seed=args.seed, residual=args.residual)
     init = None
     if args.finetune:  # the shipped network, in its own form, at a tenth of the rate
-        init = shipped_filters()["nn"]
+        init = shipped_tdnn()
         config = dataclasses.replace(config, residual=init.config.residual, lr=config.lr / 10)
     nn_filter, info = train_tdnn(train, val, config, init=init)
     res["tdnn_train_s"] = info.train_s
@@ -477,7 +477,7 @@ def run(args: Args, write_replay=None) -> dict:
     preds_by_floor = _evaluate_floors(filters, kalman_noimu, sets, res)
     if hands is not None:  # every filter, and the shipped TDNN, on the hands' test set
         test = hands["hands_test"]
-        others = {"nn_shipped": shipped_filters()["nn"]}
+        others = {"nn_shipped": shipped_tdnn()}
         for name, pred in _predict({**filters, **others}, test).items():
             res[f"e_F.{name}.hands"] = e_force(pred, test.wrench)
     from canny_twin.studies.whole_body import steady_press_reading
@@ -569,13 +569,20 @@ SHIPPED = {"nn": "force_tdnn", "kalman": "force_kalman", "lowpass": "force_lowpa
 SHIP_COMMAND = "python benchmarks/force_filters.py --memories 0 5 10 20 --sweep-epochs 8 --ship"
 
 
+def shipped_tdnn():
+    """The full run's TDNN from ``models/`` after its checksum is verified (``weights_only``)."""
+    from canny_twin.data import shipped
+    from canny_twin.learners.tdnn import load_checkpoint
+
+    return load_checkpoint(shipped.verified_file(SHIPPED["nn"]))
+
+
 def shipped_filters() -> dict:
     """The full run's TDNN, Kalman filter and lowpass, from ``models/`` after their checksums
     are verified (ShippedModelError otherwise); the TDNN loads with ``weights_only=True``."""
     from canny_twin.data import shipped
     from canny_twin.learners.kalman import KalmanForceFilter, MountModel
     from canny_twin.learners.lowpass import FIRLowpass
-    from canny_twin.learners.tdnn import load_checkpoint
 
     k = shipped.load_json_model(SHIPPED["kalman"])
     mount = {key: tuple(v) if isinstance(v, list) else v for key, v in k["model"].items()}
@@ -583,7 +590,7 @@ def shipped_filters() -> dict:
     return {
         "lowpass": FIRLowpass.from_cutoffs(lp["order"], np.array(lp["cutoffs_hz"])),
         "kalman": KalmanForceFilter(MountModel(**mount), k["sigma_m"], k["sigma_w"]),
-        "nn": load_checkpoint(shipped.verified_file(SHIPPED["nn"])),
+        "nn": shipped_tdnn(),
     }
 
 
@@ -669,11 +676,10 @@ def ship_runtime() -> Path:
     import tempfile
 
     from canny_twin.data import shipped
-    from canny_twin.learners.tdnn import load_checkpoint
     from canny_twin.robot.perception import SHIPPED_RUNTIME
 
     source = shipped.manifest(SHIPPED["nn"])
-    filt = load_checkpoint(shipped.verified_file(SHIPPED["nn"]))
+    filt = shipped_tdnn()
     trained_with = {k: source[k] for k in ("commit", "versions", "cpu") if k in source}
     with tempfile.TemporaryDirectory() as tmp:
         path = export_runtime(filt, Path(tmp) / f"{SHIPPED_RUNTIME}.npz")

@@ -699,8 +699,9 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument(
         "--tdnn-runtime", type=Path, default=None,
-        help="the push section's 'tdnn' source and reaction_push's reaction perceive with this "
-        "TDNN runtime (.npz) instead of the shipped one; results go to whole_body_<its name>.json",
+        help="the push section's 'tdnn' source, reaction_push's TDNN conditions and tdnn_reading "
+        "perceive with this TDNN runtime (.npz) instead of the shipped one; results go to "
+        "whole_body_<its name>.json",
     )  # fmt: skip
     parser.add_argument(
         "--comply-on-action", action="store_true",
