@@ -184,19 +184,35 @@ class TrainResult:
 
 
 def _e_force(
-    model: TDNN, x: torch.Tensor, wrench: FloatArray, scale: torch.Tensor, ft: FloatArray | None
+    model: TDNN,
+    x: torch.Tensor,
+    wrench: FloatArray,
+    scale: torch.Tensor,
+    ft: FloatArray | None,
+    weight: FloatArray | None = None,
 ) -> float:
     """e_||F|| of the network's estimate; ``ft``: the current readings of a residual network
-    (None: it regresses the wrench)."""
+    (None: it regresses the wrench); ``weight``: per-frame weights of the mean (None: equal)."""
     with torch.no_grad():
         reg, logit = model(x)
         reg = reg * scale
         if ft is not None:
             reg = reg + torch.as_tensor(np.asarray(ft), dtype=reg.dtype)
         est = (torch.sigmoid(logit)[:, None] * reg).numpy()
-    return float(
-        np.mean(np.abs(np.linalg.norm(est[:, :3], axis=1) - np.linalg.norm(wrench[:, :3], axis=1)))
-    )
+    err = np.abs(np.linalg.norm(est[:, :3], axis=1) - np.linalg.norm(wrench[:, :3], axis=1))
+    return float(np.average(err, weights=weight))
+
+
+def _frame_weights(name: str, weight: FloatArray | None, n: int) -> NDArray[np.float64]:
+    """Per-frame weights: all 1 if None, else n finite, non-negative values, not all 0."""
+    if weight is None:
+        return np.ones(n)
+    w = np.asarray(weight, dtype=np.float64)
+    if w.shape != (n,):
+        raise ValueError(f"{name} has shape {w.shape}, the set has {n} frames")
+    if not np.all(np.isfinite(w)) or np.any(w < 0) or not np.any(w > 0):
+        raise ValueError(f"{name} must be finite, non-negative and not all 0")
+    return w
 
 
 def _check_set(name: str, data: ForceSet) -> None:
@@ -221,8 +237,14 @@ def train_tdnn(
     val: ForceSet | None = None,
     config: TDNNConfig | None = None,
     init: TDNNFilter | None = None,
+    weight: FloatArray | None = None,
+    val_weight: FloatArray | None = None,
 ) -> tuple[TDNNFilter, TrainResult]:
     """Train the TDNN on ``train`` (Eq. 3.30-3.31), keeping the epoch best on ``val``.
+
+    ``weight`` / ``val_weight``: a weight per frame of ``train`` / ``val`` (None: all 1) that
+    scales the frame's loss / its share of the validation error, so a set joined to the suite
+    (the hallway's hands) can teach the network without outweighing the suite's own frames.
 
     ``init``: start from that trained filter's weights and keep its input normalization and
     target units (a fine-tuning; ``config`` must have its architecture, and usually a smaller
@@ -235,6 +257,8 @@ def train_tdnn(
     for name, data in (("train", train), ("val", val)):
         if data is not None:
             _check_set(name, data)
+    weight = _frame_weights("weight", weight, len(train.ft))
+    val_weight = None if val is None else _frame_weights("val_weight", val_weight, len(val.ft))
     seed_everything(config.seed)
     threads = torch.get_num_threads()
     torch.set_num_threads(config.threads)
@@ -248,6 +272,7 @@ def train_tdnn(
             wrench = np.concatenate([wrench, wrench * MIRROR])
             reading = np.concatenate([reading, reading * MIRROR])
             contact = np.concatenate([contact, contact])
+            weight = np.concatenate([weight, weight])
         mean = x_raw.mean(axis=0)
         std = x_raw.std(axis=0)
         # one mean/std per channel, shared by every lag of the window
@@ -264,6 +289,7 @@ def train_tdnn(
         target = wrench - reading if config.residual else wrench
         y = torch.from_numpy((target / scale_np).astype(np.float32))
         c = torch.from_numpy(contact.astype(np.float32))
+        w = torch.from_numpy((weight / weight.mean()).astype(np.float32))  # mean 1: lr unchanged
         scale = torch.from_numpy(scale_np)
         if val is not None:
             xv = torch.from_numpy((windows(val.ft, val.imu, val.episode, config) - mean) / std)
@@ -279,7 +305,7 @@ def train_tdnn(
         )
         w_c = config.w_c
         w_r = config.w_r_over_w_c * config.w_c
-        bce = nn.BCEWithLogitsLoss()
+        bce = nn.BCEWithLogitsLoss(reduction="none")
         gen = torch.Generator().manual_seed(config.seed)
         history: list[dict[str, float]] = []
         best_state, best_err, best_epoch = None, math.inf, -1
@@ -291,7 +317,8 @@ def train_tdnn(
             for i in range(0, len(x), config.batch_size):
                 b = order[i : i + config.batch_size]
                 reg, logit = model(x[b])
-                loss = w_r * ((reg - y[b]) ** 2).sum(dim=1).mean() + w_c * bce(logit, c[b])
+                per_frame = w_r * ((reg - y[b]) ** 2).sum(dim=1) + w_c * bce(logit, c[b])
+                loss = (w[b] * per_frame).mean()
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 nn.utils.clip_grad_norm_(model.parameters(), 10.0)  # guards early SGD steps
@@ -304,7 +331,7 @@ def train_tdnn(
             model.eval()
             if val is not None:
                 err = _e_force(model, xv, val.wrench, scale,
-                               val.ft if config.residual else None)  # fmt: skip
+                               val.ft if config.residual else None, val_weight)  # fmt: skip
                 record["val_e_force"] = err
                 if err < best_err:
                     best_err, best_epoch = err, epoch

@@ -122,3 +122,31 @@ def test_mirror_signs_map_a_push_to_its_y_mirror_image() -> None:
         w = np.concatenate([f, np.cross(p, f)])
         wm = np.concatenate([f * flip, np.cross(p * flip, f * flip)])
         np.testing.assert_allclose(wm, w * MIRROR, atol=1e-12)
+
+
+def test_frame_weights_keep_a_zero_weighted_set_out_of_the_fit() -> None:
+    """A joined set with a wrong truth (3 x the push) bends the fit at weight 1 and leaves it
+    as on the clean set alone at weight 0 (training loss and the validation's pick both)."""
+    clean = _synthetic(400, seed=1)
+    wrong = _synthetic(400, seed=3)
+    wrong = ForceSet(wrong.ft, wrong.imu, 3.0 * wrong.wrench, wrong.contact,
+                     wrong.impact_point, wrong.episode)  # fmt: skip
+    joined = clean.concat(wrong)
+    zero = np.r_[np.ones(len(clean)), np.zeros(len(wrong))]
+    errors = {}
+    for name, weight in (("one", None), ("zero", zero)):
+        filt, _ = train_tdnn(joined, joined, TINY, weight=weight, val_weight=weight)
+        w, _ = filt.filter_sequence(clean.ft, clean.imu, clean.episode)
+        errors[name] = e_force(w, clean.wrench)
+    assert errors["zero"] < 0.2 * e_force(clean.ft, clean.wrench)
+    assert errors["one"] > 3.0 * errors["zero"]
+
+
+@pytest.mark.parametrize(
+    "weight, message",
+    [(np.ones(3), "shape"), (-np.ones(400), "non-negative"), (np.zeros(400), "not all 0"),
+     (np.full(400, np.nan), "finite")],
+)  # fmt: skip
+def test_bad_frame_weights_are_refused_by_name(weight, message) -> None:
+    with pytest.raises(ValueError, match=message):
+        train_tdnn(_synthetic(400, seed=1), None, TINY, weight=weight)
