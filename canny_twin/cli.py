@@ -81,6 +81,12 @@ def _generate_contact_types(argv: list[str]) -> int | None:
     return contact_types.main(argv)
 
 
+def _generate_hand_presses(argv: list[str]) -> int | None:
+    from canny_twin.data import hand_presses
+
+    return hand_presses.main(argv)
+
+
 def _generate_mobility_aids(argv: list[str]) -> int | None:
     from canny_twin.data import mobility_aids
 
@@ -91,12 +97,14 @@ GENERATORS = {  # dataset kind -> its generator's main(argv), imported when call
     "force": _generate_force,
     "collision": _generate_collision,
     "contact-types": _generate_contact_types,
+    "hand-presses": _generate_hand_presses,
     "mobility-aids": _generate_mobility_aids,
 }
 GENERATOR_HELP = {
     "force": "the force datasets of thesis Table 3.1 (HDF5 + JSON manifest per set)",
     "collision": "collision examples and maps of Sec. 4.4.1 in furnished rooms (HDF5 + manifest)",
     "contact-types": "labelled contact events: collision, push, lean, nothing (HDF5 + manifest)",
+    "hand-presses": "the hallway's hands pressing a yielding shell, chapter 3's format (HDF5)",
     "mobility-aids": "RGB-D frames of people with mobility aids, Sec. 2.4.1 (COCO JSON + PNGs)",
 }
 

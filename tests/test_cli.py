@@ -66,6 +66,7 @@ def test_every_benchmark_is_a_thin_script_over_its_study(script):
         (["generate"], ["force", "collision"]),
         (["generate", "force"], ["--sets", "--scale", "--workers", "vinyl_rest_test"]),
         (["generate", "collision"], ["--examples", "--splits", "--workers"]),
+        (["generate", "hand-presses"], ["--sets", "--workers", "hands_train", "hands_test"]),
         (["info"], ["--floor"]),
     ],
 )
@@ -239,6 +240,46 @@ def test_generate_collision_passes_options_and_creates_its_folder(tmp_path, monk
     assert calls["config"].examples == 40 and calls["config"].splits == ("test", "val")
     assert calls["config"].floor == "stone"
     assert "40 examples" in capsys.readouterr().out
+
+
+HANDS = ["generate", "hand-presses", "--workers", "1"]
+
+
+@pytest.mark.parametrize(
+    ("args", "name", "allowed"),
+    [
+        (["--workers", "0"], "--workers", ">= 1"),
+        (["--seed", "-1"], "--seed", ">= 0"),
+        (["--sets", ","], "--sets", "hands_train"),
+        (["--sets", "hands_holdout"], "--sets", "hands_val"),
+    ],
+)
+def test_generate_hand_presses_rejects_bad_arguments(args, name, allowed, tmp_path, capsys):
+    line = _bad([*HANDS, "--out", str(tmp_path / "h"), *args], capsys)
+    assert f"argument {name}:" in line and allowed in line
+    assert line.startswith("canny-twin generate hand-presses: error:")
+    assert not (tmp_path / "h").exists()
+
+
+def test_generate_hand_presses_passes_its_sets_seed_and_folder(tmp_path, monkeypatch, capsys):
+    import canny_twin.data.hand_presses as hp
+
+    calls = []
+
+    def fake(out_dir, name, *, seed, backend):
+        calls.append((Path(out_dir), name, seed, backend.workers))
+        path = Path(out_dir) / f"{name}.h5"
+        hp.manifest_path(path).write_text(json.dumps(
+            {"frames": 10, "episodes": 2, "tipped_episodes": 1}))  # fmt: skip
+        return path
+
+    monkeypatch.setattr(hp, "generate", fake)
+    out = tmp_path / "hands"
+    assert (
+        cli.main([*HANDS, "--out", str(out), "--sets", "hands_test,hands_val", "--seed", "3"]) == 0
+    )
+    assert calls == [(out, "hands_test", 3, 1), (out, "hands_val", 3, 1)]
+    assert "hands_test" in capsys.readouterr().out
 
 
 # --- the helpers themselves ----------------------------------------------------------------------

@@ -316,7 +316,9 @@ def statistics(arrays: dict[str, np.ndarray] | ForceDataset) -> dict[str, float]
     }
 
 
-def _write_h5(path: Path, arrays: dict[str, np.ndarray], attrs: dict[str, Any]) -> None:
+def write_h5(path: Path, arrays: dict[str, np.ndarray], attrs: dict[str, Any]) -> None:
+    """Write a set in the suite's HDF5 layout (:mod:`canny_twin.data.force_format`): the
+    suite and the hand presses (:mod:`canny_twin.data.hand_presses`) share it."""
     import h5py
 
     # Same bytes for the same data: no timestamps, a fixed file format version, no filters.
@@ -395,7 +397,7 @@ def _generate(
         "episodes": facts["episodes"],
     }
     with atomic_path(path) as tmp:
-        _write_h5(tmp, arrays, attrs)
+        write_h5(tmp, arrays, attrs)
     manifest = {
         "format": FORMAT,
         "file": path.name,

@@ -26,14 +26,16 @@ own population seeds per split (:data:`SETS`), none of them the study's 13 (seed
 from __future__ import annotations
 
 import math
+import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from canny_twin.atomic import atomic_path, folder_lock, write_json
 from canny_twin.backends import Backend, run_shards
-from canny_twin.data.force_data import _write_h5, statistics
+from canny_twin.data.force_data import statistics, write_h5
 from canny_twin.data.force_format import FIELDS, FORMAT, manifest_path
 from canny_twin.provenance import sha256, versions
 from canny_twin.robot import constants as C
@@ -156,7 +158,7 @@ def generate(out_dir: str | Path, name: str, *, seed: int = 0,
         attrs = {"format": FORMAT, "set": name, "floor": "vinyl", "motion": True, "seed": seed,
                  "frames": frames, "rate_hz": C.CONTROL_HZ, "episodes": len(parts)}  # fmt: skip
         with atomic_path(path) as tmp:
-            _write_h5(tmp, arrays, attrs)
+            write_h5(tmp, arrays, attrs)
         write_json(mpath, {
             "format": FORMAT, "file": path.name, "sha256": sha256(path),
             "bytes": path.stat().st_size, "seed": seed, "frames": frames,
@@ -170,3 +172,46 @@ def generate(out_dir: str | Path, name: str, *, seed: int = 0,
             "versions": versions(), "generation_s": round(time.perf_counter() - t0, 3),
         })  # fmt: skip
     return path
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``canny-twin generate hand-presses``: the hand-press sets (or some of them)."""
+    import argparse
+
+    from canny_twin.atomic import FolderLocked
+    from canny_twin.cli_args import (
+        add_backend_arguments,
+        add_dataset_arguments,
+        backend_from_args,
+        make_folder,
+        name_list,
+    )
+
+    parser = argparse.ArgumentParser(
+        prog="canny-twin generate hand-presses",
+        description="Generate the hallway's hand presses on a yielding shell in chapter 3's "
+        "format (HDF5 + JSON manifest per set; the TDNN's perception trains on them).",
+    )
+    add_dataset_arguments(parser, "data/force/hands_seed0", "population seed (each set derives "
+                          "its own participants; the study's 13 are never among them)")  # fmt: skip
+    parser.add_argument("--sets", type=name_list(SETS), default="all",
+                        help=f"comma-separated set names, or 'all' (default); sets: "
+                        f"{', '.join(SETS)}")  # fmt: skip
+    add_backend_arguments(parser)
+    args = parser.parse_args(argv)
+    backend = backend_from_args(parser, args)
+    make_folder(args.out)
+    for name in args.sets:
+        t0 = time.perf_counter()
+        try:
+            path = generate(args.out, name, seed=args.seed, backend=backend)
+        except FolderLocked as err:
+            print(f"canny-twin generate hand-presses: {err}", file=sys.stderr)
+            return 1
+        import json
+
+        manifest = json.loads(manifest_path(path).read_text())
+        print(f"{name:12s} {manifest['frames']:>7d} frames, {manifest['episodes']:>3d} passes "
+              f"({manifest['tipped_episodes']} tipped) in {time.perf_counter() - t0:.0f} s: "
+              f"{path}")  # fmt: skip
+    return 0
