@@ -10,7 +10,7 @@ import pytest
 import canny_twin  # noqa: F401  (registers the ids)
 from canny_twin.learners.force_filters import Unfiltered
 from canny_twin.studies import false_alarms as fa
-from canny_twin.studies.force_filters import shipped_filters
+from canny_twin.studies.force_filters import perception_tdnn, shipped_filters
 
 DT = 0.02
 
@@ -94,9 +94,9 @@ def test_the_env_perceives_on_the_filter_as_the_study_computes_it() -> None:
 
 
 def test_the_shipped_tdnn_in_the_loop_is_the_default_and_raw_is_the_unfiltered_reading() -> None:
-    """Default perception: the shipped TDNN (its torch checkpoint and the numpy runtime the env
-    loads give the same estimate); ``"raw"`` is the learners' Unfiltered."""
-    nn = shipped_filters()["nn"]
+    """Default perception: the shipped perception TDNN (its torch checkpoint and the numpy
+    runtime the env loads give the same estimate); ``"raw"`` is the learners' Unfiltered."""
+    nn = perception_tdnn()
     envs = {
         "default": gym.make("CannyCollision-v0", room=43).unwrapped,
         "nn": gym.make("CannyCollision-v0", room=43, perception=nn).unwrapped,
@@ -133,7 +133,7 @@ def test_a_perception_without_update_and_reset_is_refused() -> None:
 def test_spinning_alarms_the_raw_reading_but_not_the_tdnn() -> None:
     """Spinning on the spot at the action box' 2.5 rad/s rocks the shell past 50 N with nothing
     touched; the shipped TDNN's external-force estimate stays below the threshold."""
-    nn = shipped_filters()["nn"]
+    nn = perception_tdnn()
     env = gym.make("CannyCollision-v0", room=43, force_threshold=1e9).unwrapped
     raw_false = nn_false = 0
     for seed in range(3):

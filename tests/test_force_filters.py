@@ -382,9 +382,20 @@ def test_comparison_runs_name_their_files_and_ship_nothing() -> None:
 
     assert ff._stem(ff.Args(hands=True, residual=True)) == "force_filters_residual_hands"
     assert ff.comparison_runtime(ff.Args(hands=True)).name == "tdnn_hands.npz"
+    assert ff._stem(ff.Args(hands=True, hands_weight=1.0)) == "force_filters_hands_w1"
     assert ff._stem(ff.Args()) == "force_filters" and not ff._comparison(ff.Args())
-    with pytest.raises(ValueError, match="comparisons: they ship nothing"):
-        ff.run(ff.Args(hands=True, ship=True))
+    # only --hands alone ships (the perception); refused before any data is generated
+    for bad in (
+        ff.Args(hands=True, residual=True, ship=True),
+        ff.Args(residual=True, ship=True),
+        ff.Args(hands=True, finetune=True, ship=True),
+        ff.Args(hands=True, ship_sweep=True),
+    ):
+        with pytest.raises(ValueError, match="they ship nothing"):
+            ff.run(bad)
+    for weight in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="--hands-weight must be a positive number"):
+            ff.run(ff.Args(hands=True, hands_weight=weight))
 
 
 def test_a_warm_start_keeps_the_network_and_its_units_and_refuses_another_shape() -> None:

@@ -7,11 +7,13 @@ wrench's line of action enters the hexagonal shell (Eq. 3.1-3.4,
 :func:`canny_twin.robot.geometry.impact_point_hexagon`). What estimates the wrench is chosen by
 name (:data:`ESTIMATORS`):
 
-* ``"tdnn"`` (the default of the environments): the TDNN force filter of thesis Sec. 3.4.2, the
-  full chapter 3 run's shipped model (``models/force_tdnn_runtime.npz``, checked against its
-  manifest), run by :class:`TDNNRuntime`. It removes the shell's own inertia and rocking from
-  the reading, which is what a contact threshold is meant for: the raw reading of a spinning
-  robot crosses 50 N with nothing touched (``benchmarks/false_alarms.py``);
+* ``"tdnn"`` (the default of the environments): the TDNN force filter of thesis Sec. 3.4.2
+  trained on chapter 3's Table 3.1 suite and the hallway's hand presses (shipped as
+  ``models/force_tdnn_hands_runtime.npz``, checked against its manifest; a stick-only network
+  reads a hand on a base that tilts under it low), run by :class:`TDNNRuntime`. It removes the
+  shell's own inertia and rocking from the reading, which is what a contact threshold is meant
+  for: the raw reading of a spinning robot crosses 50 N with nothing touched
+  (``benchmarks/false_alarms.py``);
 * ``"raw"``: the tared reading itself, as the thesis' chapter 4 thresholds it (the collision
   dataset's thesis recipe keeps it, so Table 4.1 is reproduced as published);
 * or any :class:`~canny_twin.robot.sensors.ExternalForceEstimator` (every chapter 3 filter).
@@ -50,8 +52,9 @@ __all__ = [
 ]
 
 RUNTIME_FORMAT = "canny_twin.tdnn-runtime/1"
-SHIPPED_RUNTIME = "force_tdnn_runtime"
-"""Name of the shipped runtime in ``models/`` (exported from the shipped ``force_tdnn``)."""
+SHIPPED_RUNTIME = "force_tdnn_hands_runtime"
+"""Name of the shipped runtime in ``models/`` (exported from the shipped ``force_tdnn_hands``,
+``benchmarks/force_filters.py --hands --ship``)."""
 ESTIMATORS = ("tdnn", "raw")
 DEFAULT_ESTIMATOR = "tdnn"
 PUSH_PROBABILITY = 0.5
@@ -259,7 +262,7 @@ class TDNNRuntime:
 
     @classmethod
     def shipped(cls) -> TDNNRuntime:
-        """The full chapter 3 run's TDNN, after its checksum is verified (ShippedModelError)."""
+        """The environments' shipped TDNN, after its checksum is verified (ShippedModelError)."""
         from canny_twin.model_store import verified_file
 
         return cls.load(verified_file(SHIPPED_RUNTIME))

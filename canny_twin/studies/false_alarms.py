@@ -9,8 +9,9 @@ readings and the ground-truth contact are logged at 50 Hz with the perception th
 the way; each estimator then runs causally over every log (``filter_sequence`` from the episode's
 start, which is what the env's ``perception`` does step by step; a test checks the two agree),
 and its perceived collision is the first sample whose force magnitude exceeds the env's
-threshold (50 N). Estimators: ``raw`` the tared reading (the env's default), and the shipped
-``lowpass``, ``kalman`` and ``nn`` (the TDNN) filters of the full chapter 3 run.
+threshold (50 N). Estimators: ``raw`` the tared reading, the shipped ``lowpass``, ``kalman`` and
+``nn`` (the TDNN) filters of the full chapter 3 run, and ``perception``: the environments' own
+TDNN (``force_tdnn_hands``, trained on the suite and the hallway's hands; the env's default).
 
 Per policy and estimator (``results/false_alarms.json``):
 
@@ -44,8 +45,8 @@ from canny_twin.scenes.rooms import FORCE_THRESHOLD, split_seeds
 
 RESULTS = REPO / "results"
 MOTIONS = tuple(p for p in POLICIES if p != "huge")  # "huge" is the corners clipped: soak only
-ESTIMATORS = ("raw", "lowpass", "kalman", "nn")
-FILTERED = "nn"  # the thesis' filter (Sec. 3.6): the one the targets judge
+ESTIMATORS = ("raw", "lowpass", "kalman", "nn", "perception")
+FILTERED = "perception"  # what the environments perceive with: the one the targets judge
 DETECT_WINDOW_S = 1.0
 NEVER = -1
 
@@ -139,11 +140,13 @@ def rates(outcomes: list[dict], tipped: list[bool], touched: list[bool]) -> dict
 
 
 def estimators() -> dict:
-    """``raw`` and the shipped chapter 3 filters (checksums verified)."""
+    """``raw``, the shipped chapter 3 filters and the environments' perception TDNN (checksums
+    verified), as :data:`ESTIMATORS` names them."""
     from canny_twin.learners.force_filters import Unfiltered
-    from canny_twin.studies.force_filters import shipped_filters
+    from canny_twin.studies.force_filters import perception_tdnn, shipped_filters
 
-    return {"raw": Unfiltered(), **shipped_filters()}
+    out = {"raw": Unfiltered(), **shipped_filters(), "perception": perception_tdnn()}
+    return {name: out[name] for name in ESTIMATORS}
 
 
 def measure(

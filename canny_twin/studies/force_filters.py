@@ -58,6 +58,14 @@ from canny_twin.robot import constants as C
 METHODS = ("unfiltered", "lowpass", "kalman", "nn")
 #: TDNN epochs of the full run and of the quick one.
 EPOCHS, QUICK_EPOCHS = 15, 10
+HANDS_WEIGHT = 0.3
+"""Weight of a hand-press frame against a suite frame in the TDNN's loss and validation error
+(``--hands``). Measured with ``--hands-weight`` and ``whole_body.py --sections push
+--tdnn-runtime`` (15 epochs each): the hands' test error barely moves with it (3.76 N at 0.1,
+3.74 at 0.3, 3.87 at 1; the stick-only network: 6.0 N), the stick's vinyl-motion error grows
+with it (1.27, 1.46, 1.91 N; stick-only 1.11), and push following on the estimate needs more
+than a little of the hands (at 0.1: 15 % of the passes tip; at 0.3 and 1 none or 4 %, the
+learned distance error 0.13 and 0.11 m, within the runs' spread)."""
 GENERATION_TARGET_S = 60.0  # s, the whole default suite on the 2-core machine
 TRAINING_TARGET_S = 300.0  # s, TDNN training on the default set on the CPU
 FLOORS = {  # floor key -> test set
@@ -128,17 +136,24 @@ class Args:
     comparison, not the chapter's run)."""
     hands: bool = False
     """Train the TDNN on the hallway's hand presses too (:mod:`canny_twin.data.hand_presses`,
-    generated into ``<data-dir>/hands_seed<seed>`` unless complete), beside the stick's suite,
-    and report every filter's e_F on the hands' test set: ``force_filters_hands.json`` (with
-    ``--residual``: ``force_filters_residual_hands.json``) and its runtime to
-    ``runs/force_filters/tdnn_hands.npz``; a comparison, as ``--residual``."""
+    generated into ``<data-dir>/hands_seed<seed>`` unless complete), beside the stick's suite
+    (each hand frame weighted ``--hands-weight``), and report every filter's e_F on the hands'
+    test set: ``force_filters_hands.json`` (with ``--residual``:
+    ``force_filters_residual_hands.json``) and its runtime to ``runs/force_filters/tdnn_hands
+    .npz``; no sweep, plots or replay. With ``--ship`` it becomes the environments' contact
+    perception (``models/force_tdnn_hands`` and its runtime); the chapter's own ``force_tdnn``
+    stays the stick-only network of Table 3.3."""
+    hands_weight: float = HANDS_WEIGHT
+    """With ``--hands``: weight of a hand-press frame against a suite frame in the TDNN's loss
+    and its validation error (:data:`HANDS_WEIGHT`)."""
     finetune: bool = False
     """With ``--hands``: start from the shipped TDNN (its weights, input normalization and
     target units) at a tenth of the learning rate instead of from scratch, so the stick's
     chapter keeps what it learned (``_finetune`` in the file names)."""
     export_runtime: bool = False
-    """Only derive ``models/force_tdnn_runtime.npz`` (the environments' contact perception,
-    :mod:`canny_twin.robot.perception`) from the shipped ``force_tdnn`` checkpoint, and exit."""
+    """Only derive the environments' contact perception runtime
+    (``models/force_tdnn_hands_runtime.npz``, :mod:`canny_twin.robot.perception`) from the
+    shipped ``force_tdnn_hands`` checkpoint (:data:`PERCEPTION`), and exit."""
 
     def backend_spec(self) -> Backend:
         """The :class:`~canny_twin.backends.Backend` of ``backend``, ``workers``, ``address``."""
@@ -168,6 +183,7 @@ class Args:
             ship=self.ship,
             residual=self.residual,
             hands=self.hands,
+            hands_weight=self.hands_weight,
             finetune=self.finetune,
             ship_sweep=self.ship_sweep,
             export_runtime=self.export_runtime,
@@ -283,11 +299,14 @@ def _stem(args: Args) -> str:
     """The name the run's results and checkpoint start with (``--residual``, ``--hands``: a
     comparison's)."""
     suffix = "_residual" * args.residual + "_hands" * args.hands + "_finetune" * args.finetune
+    if args.hands and args.hands_weight != HANDS_WEIGHT:  # a weight study's run beside the default
+        suffix += f"_w{args.hands_weight:g}"
     return "force_filters" + suffix
 
 
 def _comparison(args: Args) -> bool:
-    """A comparison run (``--residual``, ``--hands``): no sweep, plots, replay or shipping."""
+    """A run beside the chapter's (``--residual``, ``--hands``): no sweep, plots or replay; only
+    ``--hands`` alone ships (the contact perception)."""
     return args.residual or args.hands
 
 
@@ -296,14 +315,18 @@ def comparison_runtime(args: Args) -> Path:
     return REPO / "runs" / "force_filters" / f"tdnn{_stem(args).removeprefix('force_filters')}.npz"
 
 
-def _train_nn(args: Args, train: ForceSet, val: ForceSet, res: dict):
-    """The TDNN (Sec. 3.4.2), its training time and update time; its checkpoint in results."""
+def _train_nn(args: Args, train: ForceSet, val: ForceSet, res: dict,
+              weights: tuple[np.ndarray, np.ndarray] | None = None):  # fmt: skip
+    """The TDNN (Sec. 3.4.2), its training time and update time; its checkpoint in results.
+    ``weights``: per-frame weights of ``train`` and ``val`` (None: all 1)."""
     config = TDNNConfig(epochs=args.epochs, seed=args.seed, residual=args.residual)
     init = None
     if args.finetune:  # the shipped network, in its own form, at a tenth of the rate
         init = shipped_tdnn()
         config = dataclasses.replace(config, residual=init.config.residual, lr=config.lr / 10)
-    nn_filter, info = train_tdnn(train, val, config, init=init)
+    weight, val_weight = weights or (None, None)
+    nn_filter, info = train_tdnn(train, val, config, init=init, weight=weight,
+                                 val_weight=val_weight)  # fmt: skip
     res["tdnn_train_s"] = info.train_s
     res["tdnn_train_s_per_epoch"] = info.train_s / max(1, config.epochs)
     res["tdnn_best_epoch"] = info.best_epoch
@@ -454,10 +477,11 @@ def run(args: Args, write_replay=None) -> dict:
         return {"runtime_manifest": str(ship_runtime())}
     if args.finetune and not args.hands:
         raise ValueError("--finetune goes with --hands (it fine-tunes on the hands' sets)")
-    if _comparison(args) and (args.ship or args.ship_sweep):
-        raise ValueError(
-            "--residual and --hands are comparisons: they ship nothing (drop --ship/--ship-sweep)"
-        )
+    if ((args.residual or args.finetune) and args.ship) or (_comparison(args) and args.ship_sweep):
+        raise ValueError("--residual and --finetune are comparisons and --hands trains no sweep: "
+                         "they ship nothing (drop --ship/--ship-sweep)")  # fmt: skip
+    if not (math.isfinite(args.hands_weight) and args.hands_weight > 0):
+        raise ValueError(f"--hands-weight must be a positive number, not {args.hands_weight}")
     res: dict = {"quick": args.quick, "seed": args.seed, "scale": args.scale}
     data_dir, res["generation_s"], res["data_source"] = generate(args)
     print(f"suite in {data_dir} ({res['data_source']}): {_generation_text(res['generation_s'])}")
@@ -468,8 +492,13 @@ def run(args: Args, write_replay=None) -> dict:
     kalman, kalman_noimu = _fit_kalman(args, train, res)
     hands = _hand_sets(args, data_dir, res) if args.hands else None
     if hands is not None:  # the TDNN learns from both; the lowpass and Kalman fits stay the stick's
-        nn_filter = _train_nn(args, train.concat(hands["hands_train"]),
-                              val.concat(hands["hands_val"]), res)  # fmt: skip
+        joined = (train.concat(hands["hands_train"]), val.concat(hands["hands_val"]))
+        weights = tuple(
+            np.r_[np.ones(len(own)), np.full(len(h), args.hands_weight)]
+            for own, h in ((train, hands["hands_train"]), (val, hands["hands_val"]))
+        )
+        res["hands"]["weight"] = args.hands_weight
+        nn_filter = _train_nn(args, *joined, res, weights=weights)  # fmt: skip
     else:
         nn_filter = _train_nn(args, train, val, res)
     filters = {"unfiltered": Unfiltered(), "lowpass": lowpass, "kalman": kalman, "nn": nn_filter}
@@ -502,7 +531,9 @@ def run(args: Args, write_replay=None) -> dict:
     res["provenance"] = provenance()
     res["data_dir"] = str(data_dir)
     _write_json(args.results_dir / f"{_stem(args)}.json", res)
-    if args.ship:
+    if args.ship and args.hands:
+        ship_perception(res, args.results_dir / f"{_stem(args)}_tdnn.pt", args)
+    elif args.ship:
         ship(res, args.results_dir / "force_filters_tdnn.pt", args)
     if args.fig and not _comparison(args):
         _plots(args.results_dir, res, sets, preds_by_floor, filters)
@@ -567,6 +598,12 @@ def evaluate_shipped_sweep(test: ForceSet, root: Path | None = None) -> dict | N
 SHIPPED = {"nn": "force_tdnn", "kalman": "force_kalman", "lowpass": "force_lowpass"}
 """Filter -> name of its shipped model, trained by the full run (``--ship`` publishes them)."""
 SHIP_COMMAND = "python benchmarks/force_filters.py --memories 0 5 10 20 --sweep-epochs 8 --ship"
+PERCEPTION = "force_tdnn_hands"
+"""The shipped TDNN the environments perceive contact with (its runtime:
+:data:`canny_twin.robot.perception.SHIPPED_RUNTIME`): trained on the suite and the hallway's
+hand presses (``--hands --ship``), as a stick-only network reads a hand on a base that tilts
+under it low, and lower the more it tilts (``whole_body.py --sections reaction_push``)."""
+PERCEPTION_SHIP_COMMAND = "python benchmarks/force_filters.py --hands --ship"
 
 
 def shipped_tdnn():
@@ -575,6 +612,15 @@ def shipped_tdnn():
     from canny_twin.learners.tdnn import load_checkpoint
 
     return load_checkpoint(shipped.verified_file(SHIPPED["nn"]))
+
+
+def perception_tdnn():
+    """The environments' shipped TDNN (:data:`PERCEPTION`) as a torch filter, after its checksum
+    is verified (``weights_only``): what the shipped runtime was folded from."""
+    from canny_twin.data import shipped
+    from canny_twin.learners.tdnn import load_checkpoint
+
+    return load_checkpoint(shipped.verified_file(PERCEPTION))
 
 
 def shipped_filters() -> dict:
@@ -649,7 +695,6 @@ def ship(res: dict, checkpoint: Path, args: Args) -> None:
     shipped.publish(SHIPPED["nn"], checkpoint, kind="tdnn", **common,
                     description="TDNN force filter, n = 10 with the IMU (Sec. 3.4.2), "
                     f"{res['tdnn_train_s']:.0f} s training")  # fmt: skip
-    ship_runtime()
     with tempfile.TemporaryDirectory() as tmp:
         params = {
             SHIPPED["kalman"]: {k: res["kalman"][k] for k in ("model", "sigma_m", "sigma_w")},
@@ -666,20 +711,47 @@ def ship(res: dict, checkpoint: Path, args: Args) -> None:
             shipped.publish(name, path, kind=kind, description=descriptions[name], **common)
 
 
+def ship_perception(res: dict, checkpoint: Path, args: Args) -> None:
+    """Publish a ``--hands`` run's TDNN as :data:`PERCEPTION` with its figures (Table 3.3's
+    e_F beside the hands'), then its runtime, the environments' contact perception."""
+    from canny_twin.data import shipped
+
+    def data_of(folder: str, name: str) -> dict:
+        manifest = json.loads((Path(folder) / f"{name}.json").read_text())
+        return {"path": f"{folder}/{name}.h5", "sha256": manifest.get("sha256")}
+
+    data = {"suite": {**data_of(res["data_dir"], "vinyl_motion_train"), "scale": args.scale,
+                      "frames": res["frames"]},
+            "hands": {**data_of(res["hands"]["dir"], "hands_train"), **res["hands"]},
+            "seed": args.seed}  # fmt: skip
+    figures = {k: v for k, v in res.items() if k.startswith(("e_F.", "invalid_impact_pct."))}
+    for key in ("tdnn_train_s", "tdnn_update_us", "tdnn_best_epoch", "targets"):
+        figures[key] = res[key]
+    figures["hands_weight"] = args.hands_weight
+    shipped.publish(
+        PERCEPTION, checkpoint, kind="tdnn", command=PERCEPTION_SHIP_COMMAND, data=data,
+        figures=figures, trained_with=res.get("provenance"),
+        description="TDNN force filter, n = 10 with the IMU (Sec. 3.4.2), trained on the Table "
+        f"3.1 suite and the hallway's hand presses (weight {args.hands_weight:g}): the "
+        "environments' contact perception",
+    )  # fmt: skip
+    ship_runtime()
+
+
 RUNTIME_COMMAND = "python benchmarks/force_filters.py --export-runtime"
 
 
 def ship_runtime() -> Path:
-    """Publish the shipped TDNN's numpy runtime (``force_tdnn_runtime.npz``), the estimate the
-    environments perceive contact on: derived from the verified checkpoint, so its manifest
+    """Publish the perception TDNN's numpy runtime (:data:`PERCEPTION`'s, the estimate the
+    environments perceive contact on): derived from the verified checkpoint, so its manifest
     names that file's checksum and carries the training run's provenance and figures."""
     import tempfile
 
     from canny_twin.data import shipped
     from canny_twin.robot.perception import SHIPPED_RUNTIME
 
-    source = shipped.manifest(SHIPPED["nn"])
-    filt = shipped_tdnn()
+    source = shipped.manifest(PERCEPTION)
+    filt = perception_tdnn()
     trained_with = {k: source[k] for k in ("commit", "versions", "cpu") if k in source}
     with tempfile.TemporaryDirectory() as tmp:
         path = export_runtime(filt, Path(tmp) / f"{SHIPPED_RUNTIME}.npz")
@@ -687,10 +759,10 @@ def ship_runtime() -> Path:
             SHIPPED_RUNTIME,
             path,
             kind="tdnn_runtime",
-            description=f"numpy runtime of {SHIPPED['nn']} (folded float32 weights, no torch): "
+            description=f"numpy runtime of {PERCEPTION} (folded float32 weights, no torch): "
             "the contact perception of every environment",
             command=f"{RUNTIME_COMMAND} (after: {source['command']})",
-            data={"model": SHIPPED["nn"], "sha256": source["sha256"], "trained_on": source["data"]},
+            data={"model": PERCEPTION, "sha256": source["sha256"], "trained_on": source["data"]},
             figures=source.get("figures", {}),
             trained_with=trained_with,
         )

@@ -108,9 +108,9 @@ def false_alarm_section(episodes: int, seconds: float, seed: int, log=print) -> 
     """Both perceptions on the same logs of the issue's four motion types."""
     from canny_twin.learners.force_filters import Unfiltered
     from canny_twin.studies import false_alarms as fa
-    from canny_twin.studies.force_filters import shipped_filters
+    from canny_twin.studies.force_filters import perception_tdnn
 
-    filters = {"raw": Unfiltered(), "filtered": shipped_filters()["nn"]}
+    filters = {"raw": Unfiltered(), "filtered": perception_tdnn()}
     res = fa.measure(MOTIONS, episodes=episodes, seconds=seconds, seed=seed, log=log,
                      filters=filters)  # fmt: skip
     out: dict = {"episodes": episodes, "seconds": seconds, "policies": res["policies"]}
