@@ -21,7 +21,7 @@ import math
 import os
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from canny_twin.atomic import write_text
@@ -325,6 +325,12 @@ def stage_force(args: argparse.Namespace, log: Progress) -> StageResult:
         for a, b, c in force_filters._figures(res)
         if "replay" not in str(a)
     ]
+    if args.full:  # the environments' perception: the same TDNN on the suite and the hands
+        log("force: the perception TDNN on the suite and the hallway's hand presses")
+        hands = force_filters.run(replace(options, hands=True, replay=None))
+        out.rows.append(("perception TDNN (suite + hands), e_F on vinyl motion / the hands",
+                         f"{num(hands['e_F.nn.vinyl'])} / {num(hands['e_F.nn.hands'])} N",
+                         ""))  # fmt: skip
     out.files = sorted(_results(args).glob("force_filters_*.png")) + [options.replay]
     return out
 

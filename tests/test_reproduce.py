@@ -90,3 +90,27 @@ def test_collision_findings_without_and_with_the_shipped_model():
     assert all(f.met for f in found.values()) and len(found) == 4
     assert found["collision.ap_dilated_ge_occupancy_plus_10"].ours == "75.3 % vs 67.7 %"
     assert found["collision.segment_100_le_0.31_s"].basis == reproduce.MACHINE
+
+
+def test_the_full_force_stage_retrains_the_perception_tdnn_too(tmp_path, monkeypatch):
+    """``--full`` retrains every shipped model: chapter 3's run, then the perception TDNN on the
+    suite and the hands (its figures in the stage's rows); the quick mode trains no hands."""
+    from canny_twin.studies import force_filters
+
+    runs = []
+
+    def fake_run(options, write_replay=None):
+        runs.append(options)
+        return {"e_F.nn.vinyl": 1.5, "e_F.nn.hands": 3.7}
+
+    monkeypatch.setattr(force_filters, "run", fake_run)
+    monkeypatch.setattr(force_filters, "evaluate_shipped", lambda *a, **k: {})
+    monkeypatch.setattr(force_filters, "_figures", lambda res: [])
+    monkeypatch.setattr(reproduce, "_force_findings", lambda *a: [])
+    for full in (True, False):
+        runs.clear()
+        args = argparse.Namespace(full=full, out=tmp_path, workers=1, backend="local",
+                                  address=None)  # fmt: skip
+        out = reproduce.stage_force(args, log=lambda s: None)
+        assert [o.hands for o in runs] == ([False, True] if full else [False])
+        assert any("perception TDNN" in row[0] for row in out.rows) == full

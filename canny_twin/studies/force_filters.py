@@ -729,7 +729,9 @@ def ship_perception(res: dict, checkpoint: Path, args: Args) -> None:
         figures[key] = res[key]
     figures["hands_weight"] = args.hands_weight
     shipped.publish(
-        PERCEPTION, checkpoint, kind="tdnn", command=PERCEPTION_SHIP_COMMAND, data=data,
+        PERCEPTION, checkpoint, kind="tdnn", data=data,
+        command=PERCEPTION_SHIP_COMMAND + ("" if args.hands_weight == HANDS_WEIGHT
+                                           else f" --hands-weight {args.hands_weight:g}"),
         figures=figures, trained_with=res.get("provenance"),
         description="TDNN force filter, n = 10 with the IMU (Sec. 3.4.2), trained on the Table "
         f"3.1 suite and the hallway's hand presses (weight {args.hands_weight:g}): the "
