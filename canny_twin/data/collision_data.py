@@ -168,7 +168,7 @@ class CollisionConfig:
     reading, as the thesis perceives collisions (Sec. 4.4.1), and after the crossing its
     average over ``impact_window`` with the shell's inertia removed (``inertia``);
     ``"tdnn"`` the robot's contact perception (:class:`~canny_twin.robot.perception.
-    ContactPerception`, the shipped TDNN of chapter 3, the environments' default), and after the
+    ContactPerception`, the shipped perception TDNN, the environments' default), and after the
     crossing the average of its estimates over ``impact_window`` (the TDNN removes the inertia
     itself, so ``inertia`` does not apply). ``benchmarks/whole_body.py`` trains Table 4.1's
     dilated FCN on both and compares."""

@@ -17,7 +17,7 @@ The interaction force comes from a selectable source (:func:`force_source`):
   robot in front of the person and the repeated shoves tip the 1.3 m tall robot over. The real
   robot never sees such impulses: its mount elasticity and its filter low-pass them;
 * ``"tdnn"``: the robot's contact perception (:class:`~canny_twin.robot.perception.
-  ContactPerception`, the shipped TDNN of chapter 3): its external-force estimate in the sensor
+  ContactPerception`, the shipped perception TDNN): its external-force estimate in the sensor
   frame, rotated into the world plane, while the TDNN reports a push (p above
   ``perception.PUSH_PROBABILITY``), zero otherwise. The TDNN removes the shell's inertia and
   rocking itself, so there is no low-pass and no dead band to tune; the gate keeps its estimate
