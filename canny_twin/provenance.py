@@ -118,6 +118,19 @@ def provenance() -> dict[str, object]:
     return {"versions": versions(), "cpu": cpu(), "commit": git_commit()}
 
 
+def keep_earlier_sections(res: dict, previous: dict, sections, ran) -> list[str]:
+    """Copy into ``res`` the sections of an earlier results file (``previous``) that this run
+    did not make (in ``sections`` but not in ``ran``), each keeping the provenance of the run
+    that made it (the file's own for files from before per-section provenance); returns their
+    names in ``sections``' order. A benchmark run of some sections thus leaves the others'
+    last figures in its file, and says which they are."""
+    kept = [k for k in sections if k not in ran and k in previous]
+    for k in kept:
+        res[k] = previous[k]
+        res[k].setdefault("provenance", previous.get("provenance"))
+    return kept
+
+
 def locked_versions(path: Path = LOCK_FILE) -> dict[str, str]:
     """``name -> version`` pinned in the lock file (empty when there is none)."""
     if not path.is_file():

@@ -184,3 +184,16 @@ def test_reaction_push_summary_counts_classes_and_collision_share() -> None:
     res["reaction_push"]["reaction"] = wb.reaction_push_summary([ep])
     assert wb.targets(res)["reaction_push_hands_as_collision_le_5pct"]
     assert wb.reaction_push_summary([{**ep, "kinds": []}])["as_collision_pct"] is None
+
+
+def test_a_run_of_some_sections_keeps_the_others_with_their_own_provenance() -> None:
+    from canny_twin.provenance import keep_earlier_sections
+
+    previous = {"provenance": {"commit": "old"}, "a": {"x": 1},
+                "b": {"x": 2, "provenance": {"commit": "b's"}}, "c": {"x": 3}}  # fmt: skip
+    res = {"a": {"x": 10, "provenance": {"commit": "new"}}}
+    kept = keep_earlier_sections(res, previous, ("a", "b", "c", "d"), ran=["a"])
+    assert kept == ["b", "c"]  # d was never run: nothing to keep
+    assert res["a"] == {"x": 10, "provenance": {"commit": "new"}}  # this run's own stays
+    assert res["b"]["provenance"] == {"commit": "b's"}
+    assert res["c"]["provenance"] == {"commit": "old"}  # from before per-section provenance

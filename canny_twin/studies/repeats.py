@@ -28,7 +28,7 @@ import numpy as np
 from canny_twin.atomic import write_json
 from canny_twin.backends import run_shards
 from canny_twin.cli_args import add_backend_arguments, backend_from_args
-from canny_twin.provenance import REPO, provenance
+from canny_twin.provenance import REPO, keep_earlier_sections, provenance
 
 RESULTS = REPO / "results"
 CHAPTERS = ("force", "collision", "push")
@@ -158,10 +158,7 @@ def main(argv: list[str] | None = None) -> dict:
         # provenance of the run that made it
         previous = json.loads(target.read_text())
         if previous.get("seeds") == seeds:
-            kept = [c for c in CHAPTERS if c not in args.chapters and c in previous]
-            for chapter in kept:
-                res[chapter] = previous[chapter]
-                res[chapter].setdefault("provenance", previous.get("provenance"))
+            kept = keep_earlier_sections(res, previous, CHAPTERS, args.chapters)
             res["chapters_kept_from_earlier_runs"] = kept
     write_json(target, res)
     print(f"wrote {target}")

@@ -57,7 +57,7 @@ import numpy as np
 from canny_twin.atomic import write_json
 from canny_twin.backends import Backend, run_shards
 from canny_twin.cli_args import add_backend_arguments, backend_from_args
-from canny_twin.provenance import REPO, provenance
+from canny_twin.provenance import REPO, keep_earlier_sections, provenance
 from canny_twin.robot import constants as C
 from canny_twin.studies.social_navigation import THESIS_PUSH_MAX_N, force_stats, k_matches_real
 
@@ -782,10 +782,7 @@ def main(argv: list[str] | None = None) -> dict:
     if set(args.sections) != set(SECTIONS) and target.exists():
         # a run of some sections keeps the others' last results, each with its own provenance
         previous = json.loads(target.read_text())
-        kept = {k: previous[k] for k in SECTIONS if k not in args.sections and k in previous}
-        for section in kept.values():  # files from before per-section provenance: the run's
-            section.setdefault("provenance", previous.get("provenance"))
-        res.update(kept)
+        kept = keep_earlier_sections(res, previous, SECTIONS, args.sections)
         res["stages"].update({k: previous.get("stages", {}).get(k) for k in kept})
         res["sections_kept_from_earlier_runs"] = sorted(kept)
     res["targets"] = targets(res)
