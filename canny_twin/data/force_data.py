@@ -396,23 +396,31 @@ def _generate(
         "rate_hz": RATE_HZ,
         "episodes": facts["episodes"],
     }
+    own = {"seed": seed, "frames": spec.frames, **facts, "config": _configuration(spec, floor)}
+    return write_set(path, arrays, attrs, own, start)
+
+
+def write_set(path: Path, arrays: dict[str, np.ndarray], attrs: dict[str, Any],
+              manifest: dict[str, Any], start: float) -> dict[str, Any]:  # fmt: skip
+    """Write a set's HDF5 (:func:`write_h5`, atomically), then its manifest: ``manifest``'s
+    own keys beside the format, file, checksum, size, statistics, versions and the time since
+    ``start`` (``time.perf_counter()``). The manifest goes last: the set is complete from
+    there on. The suite and the hand presses (:mod:`canny_twin.data.hand_presses`) share it;
+    returns the manifest."""
     with atomic_path(path) as tmp:
         write_h5(tmp, arrays, attrs)
-    manifest = {
+    full = {
         "format": FORMAT,
         "file": path.name,
         "sha256": sha256(path),
         "bytes": path.stat().st_size,
-        "seed": seed,
-        "frames": spec.frames,
-        **facts,
+        **manifest,
         "statistics": statistics(arrays),
-        "config": _configuration(spec, floor),
         "versions": versions(),
         "generation_s": round(time.perf_counter() - start, 3),
     }
-    write_json(mpath, manifest)  # last: the set is complete from here on
-    return manifest
+    write_json(manifest_path(path), full)
+    return full
 
 
 def generate(

@@ -25,6 +25,7 @@ own population seeds per split (:data:`SETS`), none of them the study's 13 (seed
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time
@@ -33,11 +34,11 @@ from pathlib import Path
 
 import numpy as np
 
-from canny_twin.atomic import atomic_path, folder_lock, write_json
+from canny_twin.atomic import folder_lock
 from canny_twin.backends import Backend, run_shards
-from canny_twin.data.force_data import statistics, write_h5
+from canny_twin.data.force_data import write_set
 from canny_twin.data.force_format import FIELDS, FORMAT, manifest_path
-from canny_twin.provenance import sha256, versions
+from canny_twin.provenance import sha256
 from canny_twin.robot import constants as C
 
 #: split -> (participant population seed, participants, passes per participant)
@@ -120,8 +121,6 @@ def jobs(name: str, seed: int) -> list[tuple]:
 def is_complete(path: Path, name: str, seed: int) -> bool:
     """Whether ``path`` holds set ``name`` as this generator writes it for ``seed`` (its
     manifest complete, the file its checksum)."""
-    import json
-
     mpath = manifest_path(path)
     if not (path.is_file() and mpath.is_file()):
         return False
@@ -157,20 +156,14 @@ def generate(out_dir: str | Path, name: str, *, seed: int = 0,
         facts = [p[1] for p in parts]
         attrs = {"format": FORMAT, "set": name, "floor": "vinyl", "motion": True, "seed": seed,
                  "frames": frames, "rate_hz": C.CONTROL_HZ, "episodes": len(parts)}  # fmt: skip
-        with atomic_path(path) as tmp:
-            write_h5(tmp, arrays, attrs)
-        write_json(mpath, {
-            "format": FORMAT, "file": path.name, "sha256": sha256(path),
-            "bytes": path.stat().st_size, "seed": seed, "frames": frames,
-            "episodes": len(parts), "generator": GENERATOR,
+        write_set(path, arrays, attrs, {
+            "seed": seed, "frames": frames, "episodes": len(parts), "generator": GENERATOR,
             "tipped_episodes": int(sum(f["tipped"] for f in facts)),
             "reached_episodes": int(sum(f["reached"] for f in facts)),
             "max_tilt_deg": math.degrees(C.TIPPED_TILT),
-            "statistics": statistics(arrays),
             "config": {"set": name, "population": SETS[name], "yield_range": YIELD_RANGE,
                        "start_offset_m": START_OFFSET_M, "max_time_s": MAX_TIME_S},
-            "versions": versions(), "generation_s": round(time.perf_counter() - t0, 3),
-        })  # fmt: skip
+        }, t0)  # fmt: skip
     return path
 
 
@@ -208,8 +201,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         except FolderLocked as err:
             print(f"canny-twin generate hand-presses: {err}", file=sys.stderr)
             return 1
-        import json
-
         manifest = json.loads(manifest_path(path).read_text())
         print(f"{name:12s} {manifest['frames']:>7d} frames, {manifest['episodes']:>3d} passes "
               f"({manifest['tipped_episodes']} tipped) in {time.perf_counter() - t0:.0f} s: "
