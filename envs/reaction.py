@@ -22,6 +22,10 @@ twist the robot gets:
   event before that, and a yield that ended with the first slip left the robot driving against
   the hand, ``benchmarks/whole_body.py --sections reaction_push``); ``lean`` and ``nothing``:
   back to the agent's action.
+  Wherever v = k F runs, F also holds the shell's lean (``ContactReaction.lean``, as
+  :class:`~canny_twin.scenes.navigation.ForceFeedback` adds it to the study's push following): a
+  base that a hand had tipped a few degrees braked under its leaning shell when the hand let go,
+  and fell (12 % of ``CannyPush-v0``'s episodes with the reaction; none with the lean).
   Yielding on top of the action, not instead of it: a robot that only moved along the push
   stalled in front of the person pressing it, the path follower steering it back into their
   way whenever the hand let go (``benchmarks/whole_body.py --sections reaction_push``).
@@ -41,7 +45,8 @@ from canny_twin.robot.contact_events import (
     channels,
 )
 from canny_twin.robot.kinematics import world_to_body
-from canny_twin.scenes.navigation import FORCE_GAIN
+from canny_twin.robot.sensors import lean_force
+from canny_twin.scenes.navigation import DEADBAND_N, FORCE_GAIN, dead_band
 
 SHIPPED_RUNTIME = "contact_type_runtime"
 MODES = ("drive", "comply", "yield", "stopped")
@@ -74,12 +79,14 @@ class ContactReaction:
     """See the module docstring. ``runtime``: the classifier (default: the shipped one,
     checksum verified); ``gain``: k of v = k F, s/kg; ``comply_on_action``: while an event is
     not yet classified, add v = k F to the action (Eq. 5.6) instead of suspending it (what a
-    navigating robot does for a push; into an obstacle it drives on for the window)."""
+    navigating robot does for a push; into an obstacle it drives on for the window);
+    ``lean``: F of v = k F also holds the shell's lean past the F/T path's dead band."""
 
     runtime: ContactTypeRuntime | None = None
     gain: float = FORCE_GAIN
     events: list[ReactionEvent] = field(default_factory=list)
     comply_on_action: bool = False
+    lean: bool = True
 
     def __post_init__(self) -> None:
         if self.runtime is None:
@@ -144,6 +151,8 @@ class ContactReaction:
         """After the step: the perception of it; returns the event classified at this step."""
         self._step += 1
         self._force_world = (rotation @ np.asarray(percept.wrench[:3], float))[:2]
+        if self.lean:
+            self._force_world += dead_band(lean_force(rotation), DEADBAND_N)
         row = channels(percept.wrench, [percept.p_push], reading.ft,
                        np.r_[reading.imu_acc, reading.imu_gyro], twist)[0]  # fmt: skip
         done = self._detector.update(row)

@@ -3,10 +3,13 @@ the shell, and the hand-press sets in the suite's format."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 from canny_twin.data import hand_presses as hp
+from canny_twin.data.force_format import manifest_path
 from canny_twin.envs.force import CannyForceEnv
 from canny_twin.learners.force_filters import read_force_set
 from canny_twin.scenes.people import STUDY_SEED, random_population
@@ -61,5 +64,16 @@ def test_the_sets_never_hold_the_study_s_participants(tmp_path, monkeypatch) -> 
     data = read_force_set(path)
     assert hp.is_complete(path, "hands_val", 0) and len(data) > 100
     assert not hp.is_complete(path, "hands_val", 1)
+    # made with another mujoco, the set is stale (its bytes would differ); a corrupt manifest
+    # vouches for nothing; neither raises
+    mpath = manifest_path(path)
+    manifest = json.loads(mpath.read_text())
+    mpath.write_text(json.dumps({**manifest, "versions": {**manifest["versions"],
+                                                          "mujoco": "3.9.9"}}))  # fmt: skip
+    assert not hp.is_complete(path, "hands_val", 0)
+    mpath.write_text(json.dumps(manifest)[:40])
+    assert not hp.is_complete(path, "hands_val", 0)
+    mpath.write_text(json.dumps(manifest))
+    assert hp.is_complete(path, "hands_val", 0)
     with pytest.raises(ValueError, match="unknown hand-press set"):
         hp.generate(tmp_path, "hands_all")

@@ -193,3 +193,23 @@ def test_compliance_on_the_action_adds_the_push_to_it() -> None:
     np.testing.assert_allclose(reaction.command(np.array([0.3, 0.2, 0.1]), yaw=np.pi / 2),
                                [0.3, -0.4, 0.1], atol=1e-12)  # fmt: skip
     assert ContactReaction(runtime=_Always("push")).comply_on_action is False
+
+
+def test_compliance_follows_the_perceived_force_plus_the_shell_s_lean() -> None:
+    """Where the reaction runs v = k F, F holds the lean of a tilted shell past the dead band
+    (ForceFeedback does the same for the study's push following); ``lean=False`` leaves it out."""
+    from canny_twin.robot.sensors import lean_force
+    from canny_twin.scenes.navigation import DEADBAND_N, dead_band
+
+    c, s = np.cos(np.radians(6.0)), np.sin(np.radians(6.0))
+    tilted = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])  # the top leans to -y
+    lean = dead_band(lean_force(tilted), DEADBAND_N)
+    assert lean[1] < -5.0
+    for on in (True, False):
+        reaction = ContactReaction(runtime=_Always("push"), lean=on)
+        percept, reading = _sample(20.0)  # in the sensor frame: turned by ``tilted``
+        reaction.observe(percept, reading, np.zeros(3), tilted, np.zeros(3))
+        assert reaction.mode == "comply"
+        expected = (tilted @ np.r_[20.0, 0.0, 0.0])[:2] + (lean if on else 0.0)
+        np.testing.assert_allclose(reaction.command(np.ones(3), yaw=0.0)[:2],
+                                   reaction.gain * expected, atol=1e-12)  # fmt: skip

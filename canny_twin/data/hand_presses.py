@@ -38,7 +38,7 @@ from canny_twin.atomic import folder_lock
 from canny_twin.backends import Backend, run_shards
 from canny_twin.data.force_data import write_set
 from canny_twin.data.force_format import FIELDS, FORMAT, manifest_path
-from canny_twin.provenance import sha256
+from canny_twin.provenance import sha256, stale_versions
 from canny_twin.robot import constants as C
 
 #: split -> (participant population seed, participants, passes per participant)
@@ -119,14 +119,20 @@ def jobs(name: str, seed: int) -> list[tuple]:
 
 
 def is_complete(path: Path, name: str, seed: int) -> bool:
-    """Whether ``path`` holds set ``name`` as this generator writes it for ``seed`` (its
-    manifest complete, the file its checksum)."""
+    """Whether ``path`` holds set ``name`` as this generator writes it for ``seed`` with the
+    installed mujoco and numpy (their releases change the bytes, as for the suite's sets): its
+    manifest readable and complete, the file its size and checksum."""
     mpath = manifest_path(path)
     if not (path.is_file() and mpath.is_file()):
         return False
-    manifest = json.loads(mpath.read_text())
-    return (manifest.get("generator") == GENERATOR and manifest.get("seed") == seed
+    try:
+        manifest = json.loads(mpath.read_text())
+    except (OSError, ValueError):  # a truncated or corrupt manifest vouches for nothing
+        return False
+    return (not stale_versions(manifest.get("versions"))
+            and manifest.get("generator") == GENERATOR and manifest.get("seed") == seed
             and manifest.get("config", {}).get("population") == list(SETS[name])
+            and manifest.get("bytes") == path.stat().st_size
             and manifest.get("sha256") == sha256(path))  # fmt: skip
 
 

@@ -71,6 +71,23 @@ class ExternalForceEstimator(Protocol):
         ...
 
 
+def lean_force(rotation: np.ndarray, shell_mass: float = C.SHELL_MASS) -> np.ndarray:
+    """The planar world force (2,) the shell's weight adds to the tared F/T reading when the
+    base tilts, as a world-frame reading (``rotation @ ft``) shows it: m g times the horizontal
+    part of the sensor's z axis, pointing where the shell leans.
+
+    ``rotation``: the sensor axes in the world (3, 3). Why: at rest the sensor reads the weight
+    w = (0, 0, -m g) and the tare removes it; tilted by R it reads R^T w, so the tared reading
+    in the world is w - R w = m g (R e_z - e_z), whose planar part is m g R[:2, 2] (m g sin of
+    the tilt). Push following on the F/T path (Eq. 5.7) therefore takes a leaning shell for a
+    push towards the lean and drives the base under it; an estimate of the external force alone
+    (the TDNN, the ground truth) holds none of it."""
+    r = np.asarray(rotation, dtype=float)
+    if r.shape != (3, 3):
+        raise ValueError(f"rotation must be (3, 3), got shape {r.shape}")
+    return shell_mass * C.GRAVITY * r[:2, 2]
+
+
 def ft_from_sensordata(sensordata: np.ndarray, ft_adr: int, axes_adr: int) -> np.ndarray:
     """The F/T reading (F, tau) = wrench of the shell on the sensor in the flange frame.
 

@@ -29,6 +29,11 @@ The interaction force comes from a selectable source (:func:`force_source`):
 * any object with ``update(ft, imu) -> (wrench, p)`` (a force filter of ``canny_twin.learners``:
   the external wrench in the sensor frame and the impact point), or a callable returning the
   planar world force directly.
+
+Every source but ``"ft"`` estimates the external force alone, so :class:`ForceFeedback` adds
+what the F/T reading holds besides it and push following depends on: the weight of a leaning
+shell (:func:`~canny_twin.robot.sensors.lean_force`), which drives a base a hand has tipped back
+under its shell (``ForceFeedback.lean``).
 """
 
 from __future__ import annotations
@@ -43,12 +48,13 @@ import numpy as np
 from canny_twin.robot import constants as C
 from canny_twin.robot.kinematics import world_to_body
 from canny_twin.robot.perception import ContactPerception
-from canny_twin.robot.sensors import ExternalForceEstimator
+from canny_twin.robot.sensors import ExternalForceEstimator, lean_force
 
 NAV_SPEED = 0.4  # m/s along the path (Sec. 5.5.3)
 MAX_LATERAL = 0.2  # m/s, |v_n,y| limit (Sec. 5.5.3)
 LATERAL_GAIN = 1.0  # 1/s: sideways velocity per metre off the path (assumption)
 FORCE_GAIN = 0.03  # k of Eq. 5.7, s/kg: a 20 N push gives 0.6 m/s (assumption)
+DEADBAND_N = 3.0  # N: the F/T path's dead band (a 1.75 deg lean of the shell reads about this)
 YAW_GAIN = 2.0  # 1/s, heading hold
 GOAL_TOLERANCE = 0.1  # m
 
@@ -154,6 +160,15 @@ class PlanarLowpass:
         return self._state
 
 
+def dead_band(force: np.ndarray, band_n: float) -> np.ndarray:
+    """A planar force shrunk by ``band_n`` along itself, zero within it (continuous at the edge)."""
+    force = np.asarray(force, dtype=float)
+    mag = float(np.linalg.norm(force))
+    if mag <= band_n:
+        return np.zeros_like(force)
+    return force * (1.0 - band_n / mag)
+
+
 @dataclass
 class FtForceFilter(PlanarLowpass):
     """Planar interaction force from the F/T reading (the ``"ft"`` source).
@@ -165,18 +180,14 @@ class FtForceFilter(PlanarLowpass):
     otherwise turn every base acceleration into a velocity command).
     """
 
-    deadband_n: float = 3.0
+    deadband_n: float = DEADBAND_N
     shell_mass: float = C.SHELL_MASS
 
     def update_world(self, ft: np.ndarray, imu_acc: np.ndarray, rotation: np.ndarray) -> np.ndarray:
         """Filtered planar world force (2,) from one reading and the sensor's rotation."""
         force = rotation @ np.asarray(ft[:3], float)
         acc = rotation @ np.asarray(imu_acc, float)
-        state = self._smooth(force[:2] + self.shell_mass * acc[:2])
-        mag = float(np.linalg.norm(state))
-        if mag <= self.deadband_n:
-            return np.zeros(2)
-        return state * (1.0 - self.deadband_n / mag)
+        return dead_band(self._smooth(force[:2] + self.shell_mass * acc[:2]), self.deadband_n)
 
 
 @dataclass
@@ -195,10 +206,20 @@ FORCE_SOURCES = ("tdnn", "ft", "contact")
 
 @dataclass
 class ForceFeedback:
-    """v_c = k F of Eq. 5.7 from a selectable force source (see the module docstring)."""
+    """v_c = k F of Eq. 5.7 from a selectable force source (see the module docstring).
+
+    ``lean`` (default on): F also holds the shell's lean for the sources that estimate the
+    external force alone ("tdnn", "contact", a filter). The study's F/T path reads a leaning
+    shell's weight as a push towards the lean and so drives the base back under it; without
+    that, a base that a hand had tipped a few degrees braked under its leaning shell when the
+    hand let go and fell over (19 % of ``CannyPush-v0``'s episodes on the TDNN), and the
+    ground-truth source's learned passing distance erred by 0.29 m against the F/T path's
+    0.05 m (``benchmarks/whole_body.py --sections push``). The robot knows its tilt as the F/T
+    path does: from the sensor's orientation (``twin.sensor_frame``)."""
 
     source: ForceSource = "ft"
     gain: float = FORCE_GAIN
+    lean: bool = True
 
     def __post_init__(self) -> None:
         self.last_percept = None  # a TDNN source's perception of the last force (diagnostics)
@@ -237,7 +258,21 @@ class ForceFeedback:
             self.source.reset()
 
     def force(self, twin: Any, contact_force: np.ndarray) -> np.ndarray:
-        """The planar world force (2,) the robot reacts to."""
+        """The planar world force (2,) the robot reacts to: the source's force and, with
+        ``lean``, the shell's lean past the F/T path's dead band (:func:`~canny_twin.robot.
+        sensors.lean_force`) for every source but the F/T path, whose reading holds it."""
+        if self._ft is not None:
+            reading = twin.read()
+            _, rotation = twin.sensor_frame()
+            return self._ft.update_world(reading.ft, reading.imu_acc, rotation)
+        force = self._external(twin, contact_force)
+        if not self.lean:
+            return force
+        _, rotation = twin.sensor_frame()
+        return force + dead_band(lean_force(rotation), DEADBAND_N)
+
+    def _external(self, twin: Any, contact_force: np.ndarray) -> np.ndarray:
+        """The planar world force of a source that estimates the external force alone."""
         if self._contact is not None:
             return self._contact.update(contact_force)
         reading = twin.read()
@@ -249,8 +284,6 @@ class ForceFeedback:
             # v_c = k F on it closed a loop that ran the estimate up with no hand on the shell
             # and drove the robot off its path
             return (rotation @ percept.wrench[:3])[:2] if percept.push else np.zeros(2)
-        if self._ft is not None:
-            return self._ft.update_world(reading.ft, reading.imu_acc, rotation)
         if isinstance(self.source, ExternalForceEstimator):
             wrench, _ = self.source.update(reading.ft, np.r_[reading.imu_acc, reading.imu_gyro])
             return (rotation @ np.asarray(wrench, float)[:3])[:2]

@@ -20,7 +20,8 @@ estimate by default (``raw``: the tared reading the thesis' chapter 4 thresholds
   the same recipe, and Table 4.1's precision, recall and AP on the test rooms; beside it how
   many of each set's perceived collisions touched something;
 * ``push``: the twin study of chapter 5 (cycles 1 and 2 with pushes, IRL) with v_c = k F on the
-  TDNN's estimate (``force_source="tdnn"``) and on the F/T path the study uses (``"ft"``): the
+  TDNN's estimate (``force_source="tdnn"``), on the F/T path the study uses (``"ft"``) and on
+  the hands' true force (``"contact"``, the bound for a perception): the
   learned passing distance's error, pushes, goals reached, the people's hand forces (p50, p95,
   max), how many passes tipped, and the learned (c, A, w, k);
 * ``reaction``: ``CannyCollision-v0``'s reaction policy (``reaction=True``) on the four motion
@@ -68,6 +69,9 @@ SECTIONS = (
 MOTIONS = ("forward", "turning", "spinning", "braking")  # the issue's four
 PERCEPTIONS = {"raw": None, "filtered": "tdnn"}  # CollisionConfig.perception per name
 FORCE_SOURCES = ("ft", "tdnn")  # push following: the study's F/T path, the TDNN
+#: The push section's sources: those and, as the bound a perception could reach, the ground
+#: truth of the hands' force (``"contact"``; reported, no target of its own)
+PUSH_SOURCES = (*FORCE_SOURCES, "contact")
 
 FULL = {"episodes": 24, "seconds": 10.0, "examples": 40_000, "epochs": 5, "participants": 13}
 QUICK = {"episodes": 6, "seconds": 5.0, "examples": 6_000, "epochs": 2, "participants": 3}
@@ -399,7 +403,7 @@ def push_section(
 
     population = people_model.study_population()[:participants]
     out: dict = {"participants": participants}
-    for source in FORCE_SOURCES:
+    for source in PUSH_SOURCES:
         t0 = time.perf_counter()
         force = source
         if source == "tdnn" and tdnn_runtime is not None:
@@ -431,7 +435,7 @@ def push_section(
         }
         v = out[source]
         log(
-            f"push {source:4s}: learned distance error {v['min_dist_error_m']:.3f} m, "
+            f"push {source:7s}: learned distance error {v['min_dist_error_m']:.3f} m, "
             f"{v['pushes_per_run']:.2f} pushes/run, reached {100 * v['reached']:.0f} %, tipped "
             f"{100 * v['tipped']:.0f} %, hand force "
             f"p95 {v['push_force_n']['p95']:.1f} N, k {v['theta_combined'][-1]:.2f} "
