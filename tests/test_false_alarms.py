@@ -35,6 +35,16 @@ def test_a_perceived_contact_gives_its_delay_and_no_alarm() -> None:
     assert out["exposure_s"] == pytest.approx(50 * DT)
 
 
+def test_a_crossing_the_contact_flag_follows_at_once_is_that_contact_s() -> None:
+    """The flag is sampled at a step's end: an impact inside step 49 that bounced off before it
+    reads 50 N at 49 and is flagged at 50 (FLAG_LAG_STEPS); two steps before the flag, it is not."""
+    at_once = fa.episode_outcome(49, _contact(100, 50), DT)
+    assert not at_once["false"] and at_once["contact"] and not at_once["missed"]
+    assert at_once["delay_s"] == 0.0
+    early = fa.episode_outcome(48, _contact(100, 50), DT)
+    assert early["false"] and not early["contact"]
+
+
 def test_a_contact_perceived_too_late_or_never_is_missed() -> None:
     late = fa.episode_outcome(50 + round(fa.DETECT_WINDOW_S / DT) + 1, _contact(200, 50), DT)
     never = fa.episode_outcome(fa.NEVER, _contact(200, 50), DT)

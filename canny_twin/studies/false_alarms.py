@@ -49,6 +49,13 @@ ESTIMATORS = ("raw", "lowpass", "kalman", "nn", "perception")
 FILTERED = "perception"  # what the environments perceive with: the one the targets judge
 DETECT_WINDOW_S = 1.0
 NEVER = -1
+#: The ground-truth contact flag is sampled at the end of each control step, from the last
+#: physics substep's contacts, so an impact that begins inside a step shows in that step's F/T
+#: reading but may bounce off before the flag is sampled: in the forward drive's episode 34
+#: (seed 0) the substeps touch from step 180, the flag rises at 182 and the raw reading crosses
+#: 50 N at 181, which counted as a false alarm of every estimator. A crossing is therefore that
+#: contact's when the flag rises within this many steps after it (tests/test_false_alarms.py).
+FLAG_LAG_STEPS = 1
 
 
 @dataclass
@@ -91,15 +98,16 @@ def first_true(flags: np.ndarray) -> int:
 def episode_outcome(crossing: int, contact: np.ndarray, dt: float = 1.0 / C.CONTROL_HZ) -> dict:
     """What one estimator's perception made of one episode (pure: the rates are sums of these).
 
-    ``false``: perceived with no contact up to and including the crossing; ``exposure_s``: the
-    contact-free driving time before the first event; ``contact``: a contact came first (or
-    with the perception); ``missed`` / ``delay_s``: of that contact."""
+    ``false``: perceived with no contact flagged up to :data:`FLAG_LAG_STEPS` after the
+    crossing; ``exposure_s``: the contact-free driving time before the first event;
+    ``contact``: a contact came first (or with the perception, within the flag's lag);
+    ``missed`` / ``delay_s``: of that contact (0 where the flag rose after the crossing)."""
     touch = first_true(contact)
     n = len(contact)
-    false = crossing != NEVER and (touch == NEVER or touch > crossing)
+    false = crossing != NEVER and (touch == NEVER or touch > crossing + FLAG_LAG_STEPS)
     events = [i for i in (crossing, touch) if i != NEVER]
     exposure = (min(events) if events else n) * dt
-    came_first = touch != NEVER and (crossing == NEVER or crossing >= touch)
+    came_first = touch != NEVER and (crossing == NEVER or crossing >= touch - FLAG_LAG_STEPS)
     window = round(DETECT_WINDOW_S / dt)
     detected = came_first and crossing != NEVER and crossing - touch <= window
     return {
@@ -108,7 +116,7 @@ def episode_outcome(crossing: int, contact: np.ndarray, dt: float = 1.0 / C.CONT
         "exposure_s": exposure,
         "contact": bool(came_first),
         "missed": bool(came_first and not detected),
-        "delay_s": (crossing - touch) * dt if detected else None,
+        "delay_s": max(crossing - touch, 0) * dt if detected else None,
     }
 
 
