@@ -89,9 +89,15 @@ def cpu() -> dict[str, object]:
     }
 
 
+#: Tracked paths whose changes do not change what a run computes (git pathspecs): the results
+#: that earlier runs wrote and the prose. A run right after another one at the same commit is
+#: then not marked dirty for the results file the first one rewrote.
+NOT_CODE = (":(exclude)results", ":(exclude,glob)**/*.md")
+
+
 def git_commit() -> str:
-    """The checkout's commit, with ``+dirty`` when the work tree differs from it; ``unknown``
-    outside a git checkout."""
+    """The checkout's commit, with ``+dirty`` when the work tree's code differs from it (any
+    tracked change outside :data:`NOT_CODE`); ``unknown`` outside a git checkout."""
     try:
         head = subprocess.run(
             ["git", "rev-parse", "HEAD"],
@@ -102,7 +108,7 @@ def git_commit() -> str:
             timeout=10,
         ).stdout.strip()
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".", *NOT_CODE],
             cwd=REPO,
             capture_output=True,
             text=True,
