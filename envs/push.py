@@ -123,8 +123,11 @@ class CannyPushEnv(CannyEnv[np.ndarray]):
     - ``perception``: what the reaction perceives with, ``"tdnn"`` (the shipped TDNN) or any
       estimator (e.g. another TDNN runtime); unused without ``reaction``.
     - ``floor``: floor preset or :class:`Floor`; ``noise``: sensor noise model.
-    - ``force_source``: ``"ft"`` (filtered F/T reading), ``"contact"`` (ground truth) or a filter
-      with ``update(ft, imu) -> (wrench, p)`` (:mod:`canny_twin.scenes.navigation`).
+    - ``force_source``: ``"ft"`` (filtered F/T reading), ``"tdnn"`` (the perception's estimate),
+      ``"contact"`` (ground truth) or a filter with ``update(ft, imu) -> (wrench, p)``
+      (:mod:`canny_twin.scenes.navigation`); every source but ``"ft"`` has the shell's lean added,
+      as the F/T reading holds it (``ForceFeedback.lean``: without it a base the hands had tipped
+      fell when they let go).
     - ``force_gain``: k of Eq. 5.7, s/kg.
     - ``start_offset``, ``goal_tolerance``: m.
     - ``progress_weight``, ``discomfort_weight``, ``push_weight``, ``goal_reward``.

@@ -13,7 +13,15 @@ Per simulated participant (their preferences as in the static study, ``scenes.pe
 2. **Learning.** The static reward (c, A, w, k) by :func:`~canny_twin.learners.maxent_irl.
    maxent_irl`, the time-extended one (c, A, w, k, tau) by :func:`~canny_twin.learners.timed_irl.
    timed_irl`, both with the published settings from the published start.
-3. **Passing on fresh walks** (other seeds, the centre start). Both planners replan every
+3. **Cycle 2** (``cycles=2``, the default; the thesis' protocol, Sec. 5.5.3: the robot drives
+   what it learned, the person corrects it, it learns again). Each planner below drives its own
+   cycle-1 reward past new walks (the same walks, starts and seeds for both), is pushed, and its
+   reward is learned again from its cycle-1 theta on those runs alone, as the static study's
+   cycle 2 does. Without it the time-extended reward gave no fewer pushes than the static one
+   (1.32 against 1.36 per run, interval -0.17 to +0.08 at 35eed39): one cycle of straight-line
+   runs shows the robot being pushed, not how to pass a walker, and the crossing walkers pushed
+   the time-extended robot more (1.85 against 1.62).
+4. **Passing on fresh walks** (other seeds, the centre start). Both planners replan every
    :data:`REPLAN_S` from where the robot is: the static one on the person's current position
    (what a costmap-based planner does), the time-extended one on a constant-velocity prediction
    of the person's walk from their position and velocity (a tracker's output: the twin gives
@@ -58,6 +66,8 @@ PLAN_SLACK = 24
 LEARN_SLACK = 16
 MAX_TIME_S = 40.0
 REWARDS = ("static_reward", "time_reward")
+#: Learning cycles (module docstring): 2 as the thesis' study; 1 leaves out cycle 2.
+CYCLES = 2
 
 
 def _cells(xy: np.ndarray) -> np.ndarray:
@@ -172,10 +182,12 @@ class MovingResult:
 
     participant: Participant
     demos: list[PassRecord] = field(default_factory=list)
-    theta_static: np.ndarray | None = None
+    theta_static: np.ndarray | None = None  # the reward the evaluation drives (the last cycle's)
     theta_time: np.ndarray | None = None
     iterations: tuple[int, int] = (0, 0)
     passes: dict[str, list[PassRecord]] = field(default_factory=dict)
+    theta1: dict[str, np.ndarray] = field(default_factory=dict)  # cycle 1's, per reward
+    cycle2: dict[str, list[PassRecord]] = field(default_factory=dict)  # its runs, per reward
     kinds: list[str] = field(default_factory=list)  # the evaluation walks' kinds, in order
 
 
@@ -193,8 +205,12 @@ def run_participant(
     max_iterations: int = 500,
     kinds: Sequence[str] = walkers.WALK_KINDS,
     scene: HallwayScene | None = None,
+    cycles: int = CYCLES,
 ) -> MovingResult:
-    """Demonstrations, both learners and the evaluation passes for one participant."""
+    """Demonstrations, both learners (``cycles`` of them, module docstring) and the evaluation
+    passes for one participant."""
+    if cycles not in (1, 2):
+        raise ValueError(f"cycles must be 1 or 2, got {cycles!r}")
     lay = hallway.layout(moving=True)
     scene = scene or HallwayScene(lay, [participant])
     scene.people[0].participant = participant
@@ -212,28 +228,60 @@ def run_participant(
             res.demos.append(rec)
             static_demos.append(static_demo(rec, free=free, start=start, goal=goal))
             timed_demos.append(timed_demo(rec, free=free, start=start, goal=goal, record_dt=dt))
-    static = mi.maxent_irl(
-        free=free, demos=static_demos, resolution=hallway.GRID_RESOLUTION,
-        config=mi.IRLConfig(max_iterations=max_iterations, stop_rule="projected"),
-    )  # fmt: skip
-    horizon = max(len(d.path) for d in timed_demos) - 1 + LEARN_SLACK
-    timed = ti.timed_irl(free=free, demos=timed_demos, horizon=horizon,
-                         config=mi.IRLConfig(max_iterations=max_iterations))  # fmt: skip
-    res.theta_static, res.theta_time = static.theta, timed.theta
-    res.iterations = (static.iterations, timed.iterations)
+    theta = _learn(free, static_demos, timed_demos, max_iterations, res)
+    res.theta1 = dict(theta)
+    if cycles == 2:  # each planner drives its own reward past the same new walks and relearns
+        cycle_rng = np.random.default_rng(seed + 4099)
+        runs = [(hallway.CYCLE1_START_CELLS[k % 2], walkers.sample_walk(kind, cycle_rng, lay=lay))
+                for kind in kinds for k in range(demos_per_kind)]  # fmt: skip
+        static_demos, timed_demos = [], []
+        for name, planner in PLANNERS.items():
+            res.cycle2[name] = []
+            for i, (start, walk) in enumerate(runs):
+                line = np.stack([hallway.cell_centre(start), lay.goal_xy])
+                rec = run_pass(scene, line, walks=[walk], velocity=planner(theta[name], free, goal),
+                               seed=1000 * seed + 300 + i, max_time=MAX_TIME_S)  # fmt: skip
+                res.cycle2[name].append(rec)
+                if name == "static_reward":
+                    static_demos.append(static_demo(rec, free=free, start=start, goal=goal))
+                else:
+                    timed_demos.append(timed_demo(rec, free=free, start=start, goal=goal,
+                                                  record_dt=dt))  # fmt: skip
+        theta = _learn(free, static_demos, timed_demos, max_iterations, res, init=theta)
+    res.theta_static, res.theta_time = theta["static_reward"], theta["time_reward"]
     eval_rng = np.random.default_rng(seed + 7919)  # fresh walks, not the demonstrations'
     walks = [(kind, walkers.sample_walk(kind, eval_rng, lay=lay))
              for kind in kinds for _ in range(evals_per_kind)]  # fmt: skip
     res.kinds = [kind for kind, _ in walks]
     line = np.stack([lay.start_xy, lay.goal_xy])
-    for name, planner in (("static_reward", StaticPlanner), ("time_reward", TimedPlanner)):
-        theta = res.theta_static if name == "static_reward" else res.theta_time
+    for name, planner in PLANNERS.items():
         res.passes[name] = [
-            run_pass(scene, line, walks=[walk], velocity=planner(theta, free, goal),
+            run_pass(scene, line, walks=[walk], velocity=planner(theta[name], free, goal),
                      seed=1000 * seed + 500 + k, max_time=MAX_TIME_S)
             for k, (_, walk) in enumerate(walks)
         ]  # fmt: skip
     return res
+
+
+#: The planner that drives each reward.
+PLANNERS = {"static_reward": StaticPlanner, "time_reward": TimedPlanner}
+
+
+def _learn(free: np.ndarray, static_demos: list, timed_demos: list, max_iterations: int,
+           res: MovingResult, init: dict | None = None) -> dict[str, np.ndarray]:  # fmt: skip
+    """Both rewards from their demonstrations, each from ``init``'s theta (default: the
+    published start); the iterations go into ``res``."""
+    static = mi.maxent_irl(
+        free=free, demos=static_demos, resolution=hallway.GRID_RESOLUTION,
+        config=mi.IRLConfig(max_iterations=max_iterations, stop_rule="projected",
+                            **({"init": tuple(init["static_reward"])} if init else {})),
+    )  # fmt: skip
+    horizon = max(len(d.path) for d in timed_demos) - 1 + LEARN_SLACK
+    timed = ti.timed_irl(free=free, demos=timed_demos, horizon=horizon,
+                         **({"init": tuple(init["time_reward"])} if init else {}),
+                         config=mi.IRLConfig(max_iterations=max_iterations))  # fmt: skip
+    res.iterations = (static.iterations, timed.iterations)
+    return {"static_reward": static.theta, "time_reward": timed.theta}
 
 
 def moving_participant(job: tuple) -> MovingResult:

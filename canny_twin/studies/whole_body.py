@@ -34,7 +34,8 @@ estimate by default (``raw``: the tared reading the thesis' chapter 4 thresholds
   normal to each face fed as their ideal reading (:func:`steady_press_reading`);
 * ``moving``: people who walk the hallway (oncoming, crossing, overtaking) and push; per
   participant the static reward and the time-extended one learned from the same pushed runs,
-  then both planners on fresh walks (:mod:`canny_twin.studies.moving_people`): pushes per run,
+  each driven by its planner past new walks, pushed and relearned (the thesis' cycle 2), then
+  both planners on fresh walks (:mod:`canny_twin.studies.moving_people`): pushes per run,
   the smallest distance, the time to the goal.
 
 Writes ``results/whole_body.json`` with the keys of issue 17 (``false_alarms_per_h.<raw|
@@ -467,7 +468,18 @@ def moving_section(participants: int, seed: int, backend: Backend, *, demos_per_
         "demos_per_kind": demos_per_kind,
         "evals_per_kind": evals_per_kind,
         "max_iterations": max_iterations,
+        "cycles": mp.CYCLES,
         "demos": {**mp.summarise(demos), "push_force_n": force_stats([r.force for r in demos])},
+        # cycle 2: each reward's planner on its cycle-1 reward, pushed (what it relearned from)
+        "cycle2": {
+            name: mp.summarise([rec for r in results for rec in r.cycle2[name]])
+            for name in mp.REWARDS
+            if all(r.cycle2.get(name) for r in results)
+        },
+        "theta1_static_mean": np.mean(
+            [r.theta1["static_reward"] for r in results], axis=0
+        ).tolist(),
+        "theta1_time_mean": np.mean([r.theta1["time_reward"] for r in results], axis=0).tolist(),
         "theta_static_mean": np.mean([r.theta_static for r in results], axis=0).tolist(),
         "theta_time_mean": np.mean([r.theta_time for r in results], axis=0).tolist(),
         "irl_iterations_mean": np.mean([r.iterations for r in results], axis=0).tolist(),
