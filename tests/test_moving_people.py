@@ -125,3 +125,26 @@ def test_the_paired_difference_and_its_target():
     ]
     with pytest.raises(ValueError, match="paired runs"):
         mp.paired_difference([1, 2], [1])
+
+
+def test_cycles_must_be_one_or_two():
+    with pytest.raises(ValueError, match="cycles must be 1 or 2"):
+        mp.run_participant(study_population()[0], cycles=3)
+
+
+@pytest.mark.slow  # about a minute: five passes of a walker and four IRL runs
+def test_cycle_two_drives_each_reward_and_relearns_it(scene):
+    res = mp.run_participant(study_population()[1], seed=3, demos_per_kind=1, evals_per_kind=1,
+                             max_iterations=20, kinds=("crossing",), scene=scene)  # fmt: skip
+    for name in mp.REWARDS:
+        assert len(res.cycle2[name]) == 1 and len(res.passes[name]) == 1
+    # the same walk for both planners in cycle 2, and each reward moved on from its cycle 1
+    np.testing.assert_allclose(res.cycle2["static_reward"][0].people_track[0],
+                               res.cycle2["time_reward"][0].people_track[0])  # fmt: skip
+    assert not np.allclose(res.theta1["static_reward"], res.theta_static)
+    assert not np.allclose(res.theta1["time_reward"], res.theta_time)
+    one = mp.run_participant(study_population()[1], seed=3, demos_per_kind=1, evals_per_kind=1,
+                             max_iterations=20, kinds=("crossing",), scene=scene,
+                             cycles=1)  # fmt: skip
+    assert one.cycle2 == {}
+    np.testing.assert_allclose(one.theta_time, res.theta1["time_reward"])
