@@ -45,8 +45,7 @@ from canny_twin.robot.contact_events import (
     channels,
 )
 from canny_twin.robot.kinematics import world_to_body
-from canny_twin.robot.sensors import lean_force
-from canny_twin.scenes.navigation import DEADBAND_N, FORCE_GAIN, dead_band
+from canny_twin.scenes.navigation import FORCE_GAIN, lean_push
 
 SHIPPED_RUNTIME = "contact_type_runtime"
 MODES = ("drive", "comply", "yield", "stopped")
@@ -103,6 +102,7 @@ class ContactReaction:
         self.mode = "drive"
         self._step = -1
         self._force_world = np.zeros(2)
+        self._rotation = np.eye(3)  # the sensor's axes at the last step (for the lean)
         self._onset_points: dict[int, np.ndarray] = {}
 
     @property
@@ -132,7 +132,8 @@ class ContactReaction:
             return np.asarray(action, dtype=np.float64)
         if self.mode == "stopped":
             return np.zeros(3)
-        v = np.clip(self.gain * self._force_world, -C.TELEOP_MAX_LIN_VEL, C.TELEOP_MAX_LIN_VEL)
+        force = self._force_world + lean_push(self._rotation) if self.lean else self._force_world
+        v = np.clip(self.gain * force, -C.TELEOP_MAX_LIN_VEL, C.TELEOP_MAX_LIN_VEL)
         vx, vy = world_to_body(v, yaw)
         if self.mode == "comply" and not self.comply_on_action:  # not classified yet
             return np.array([vx, vy, 0.0])
@@ -151,8 +152,7 @@ class ContactReaction:
         """After the step: the perception of it; returns the event classified at this step."""
         self._step += 1
         self._force_world = (rotation @ np.asarray(percept.wrench[:3], float))[:2]
-        if self.lean:
-            self._force_world += dead_band(lean_force(rotation), DEADBAND_N)
+        self._rotation = rotation
         row = channels(percept.wrench, [percept.p_push], reading.ft,
                        np.r_[reading.imu_acc, reading.imu_gyro], twist)[0]  # fmt: skip
         done = self._detector.update(row)

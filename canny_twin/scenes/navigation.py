@@ -169,6 +169,13 @@ def dead_band(force: np.ndarray, band_n: float) -> np.ndarray:
     return force * (1.0 - band_n / mag)
 
 
+def lean_push(rotation: np.ndarray) -> np.ndarray:
+    """The shell's lean (:func:`~canny_twin.robot.sensors.lean_force`) past the F/T path's dead
+    band: what push following on an estimate of the external force adds to it (the F/T path's
+    reading holds it), shared by :class:`ForceFeedback` and the reaction policy."""
+    return dead_band(lean_force(rotation), DEADBAND_N)
+
+
 @dataclass
 class FtForceFilter(PlanarLowpass):
     """Planar interaction force from the F/T reading (the ``"ft"`` source).
@@ -259,24 +266,20 @@ class ForceFeedback:
 
     def force(self, twin: Any, contact_force: np.ndarray) -> np.ndarray:
         """The planar world force (2,) the robot reacts to: the source's force and, with
-        ``lean``, the shell's lean past the F/T path's dead band (:func:`~canny_twin.robot.
-        sensors.lean_force`) for every source but the F/T path, whose reading holds it."""
+        ``lean``, the shell's lean past the F/T path's dead band (:func:`lean_push`) for every
+        source but the F/T path, whose reading holds it."""
+        _, rotation = twin.sensor_frame()
         if self._ft is not None:
             reading = twin.read()
-            _, rotation = twin.sensor_frame()
             return self._ft.update_world(reading.ft, reading.imu_acc, rotation)
-        force = self._external(twin, contact_force)
-        if not self.lean:
-            return force
-        _, rotation = twin.sensor_frame()
-        return force + dead_band(lean_force(rotation), DEADBAND_N)
+        force = self._external(twin, contact_force, rotation)
+        return force + lean_push(rotation) if self.lean else force
 
-    def _external(self, twin: Any, contact_force: np.ndarray) -> np.ndarray:
+    def _external(self, twin: Any, contact_force: np.ndarray, rotation: np.ndarray) -> np.ndarray:
         """The planar world force of a source that estimates the external force alone."""
         if self._contact is not None:
             return self._contact.update(contact_force)
         reading = twin.read()
-        _, rotation = twin.sensor_frame()
         if self._perception is not None:
             percept = self.last_percept = self._perception.read(reading)
             # only while the TDNN reports a push (its p, the F/T path's dead band in kind):

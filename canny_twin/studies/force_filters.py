@@ -606,21 +606,19 @@ under it low, and lower the more it tilts (``whole_body.py --sections reaction_p
 PERCEPTION_SHIP_COMMAND = "python benchmarks/force_filters.py --hands --ship"
 
 
-def shipped_tdnn():
-    """The full run's TDNN from ``models/`` after its checksum is verified (``weights_only``)."""
+def shipped_tdnn(name: str = SHIPPED["nn"]):
+    """A shipped TDNN from ``models/`` (default: the full run's, chapter 3's) after its checksum
+    is verified (``weights_only``)."""
     from canny_twin.data import shipped
     from canny_twin.learners.tdnn import load_checkpoint
 
-    return load_checkpoint(shipped.verified_file(SHIPPED["nn"]))
+    return load_checkpoint(shipped.verified_file(name))
 
 
 def perception_tdnn():
-    """The environments' shipped TDNN (:data:`PERCEPTION`) as a torch filter, after its checksum
-    is verified (``weights_only``): what the shipped runtime was folded from."""
-    from canny_twin.data import shipped
-    from canny_twin.learners.tdnn import load_checkpoint
-
-    return load_checkpoint(shipped.verified_file(PERCEPTION))
+    """The environments' shipped TDNN (:data:`PERCEPTION`) as a torch filter, checksum verified:
+    what the shipped runtime was folded from."""
+    return shipped_tdnn(PERCEPTION)
 
 
 def shipped_filters() -> dict:

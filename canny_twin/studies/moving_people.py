@@ -270,15 +270,16 @@ PLANNERS = {"static_reward": StaticPlanner, "time_reward": TimedPlanner}
 def _learn(free: np.ndarray, static_demos: list, timed_demos: list, max_iterations: int,
            res: MovingResult, init: dict | None = None) -> dict[str, np.ndarray]:  # fmt: skip
     """Both rewards from their demonstrations, each from ``init``'s theta (default: the
-    published start); the iterations go into ``res``."""
+    learners' published starts); the iterations go into ``res``."""
+    init = init or {"static_reward": mi.PUBLISHED_INIT, "time_reward": ti.INIT}
     static = mi.maxent_irl(
         free=free, demos=static_demos, resolution=hallway.GRID_RESOLUTION,
         config=mi.IRLConfig(max_iterations=max_iterations, stop_rule="projected",
-                            **({"init": tuple(init["static_reward"])} if init else {})),
+                            init=tuple(init["static_reward"])),
     )  # fmt: skip
     horizon = max(len(d.path) for d in timed_demos) - 1 + LEARN_SLACK
     timed = ti.timed_irl(free=free, demos=timed_demos, horizon=horizon,
-                         **({"init": tuple(init["time_reward"])} if init else {}),
+                         init=tuple(init["time_reward"]),
                          config=mi.IRLConfig(max_iterations=max_iterations))  # fmt: skip
     res.iterations = (static.iterations, timed.iterations)
     return {"static_reward": static.theta, "time_reward": timed.theta}
