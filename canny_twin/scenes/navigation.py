@@ -219,9 +219,9 @@ class ForceFeedback:
     external force alone ("tdnn", "contact", a filter). The study's F/T path reads a leaning
     shell's weight as a push towards the lean and so drives the base back under it; without
     that, a base that a hand had tipped a few degrees braked under its leaning shell when the
-    hand let go and fell over (19 % of ``CannyPush-v0``'s episodes on the TDNN), and the
-    ground-truth source's learned passing distance erred by 0.29 m against the F/T path's
-    0.05 m (``benchmarks/whole_body.py --sections push``). The robot knows its tilt as the F/T
+    hand let go and fell over (19 % of ``CannyPush-v0``'s episodes on the TDNN,
+    ``results/whole_body.json`` at 06a95cd; none since, ``benchmarks/whole_body.py --sections
+    reaction_push``). The robot knows its tilt as the F/T
     path does: from the sensor's orientation (``twin.sensor_frame``)."""
 
     source: ForceSource = "ft"

@@ -51,9 +51,10 @@ DETECT_WINDOW_S = 1.0
 NEVER = -1
 #: The ground-truth contact flag is sampled at the end of each control step, from the last
 #: physics substep's contacts, so an impact that begins inside a step shows in that step's F/T
-#: reading but may bounce off before the flag is sampled: in the forward drive's episode 34
-#: (seed 0) the substeps touch from step 180, the flag rises at 182 and the raw reading crosses
-#: 50 N at 181, which counted as a false alarm of every estimator. A crossing is therefore that
+#: reading but may bounce off before the flag is sampled. That was the one forward false alarm
+#: every estimator raised at 06a95cd (a diagnostic run that checked every substep of that
+#: episode found the touch a step before the crossing and the flag a step after it; the run is
+#: not kept as a test). A crossing is therefore that
 #: contact's when the flag rises within this many steps after it (tests/test_false_alarms.py).
 FLAG_LAG_STEPS = 1
 
