@@ -71,7 +71,7 @@ def test_grid_demonstration_takes_diagonal_steps_like_the_real_data(pushed) -> N
     cells = passing.to_grid_path(rec.xy, free=scene.free, start=start, goal=scene.layout.goal_cell)
     assert rec.xy[:, 1].max() - rec.xy[:, 1].min() > 0.5  # it drove at an angle to the grid
     # the cells the trajectory crosses, before the cut: a staircase of axis steps
-    crossed = passing._free_cells(rec.xy, scene.free)
+    crossed = passing.nearest_free_cells(rec.xy, scene.free)
     crossed = crossed[np.r_[True, np.abs(np.diff(crossed, axis=0)).sum(axis=1) > 0]]
     assert _corners(crossed) >= 20
     assert _corners(cells) == 0

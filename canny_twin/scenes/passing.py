@@ -257,7 +257,7 @@ def _line_cells(a: np.ndarray, b: np.ndarray) -> list[tuple[int, int]]:
     return out
 
 
-def _free_cells(xy: np.ndarray, free: np.ndarray) -> np.ndarray:
+def nearest_free_cells(xy: np.ndarray, free: np.ndarray) -> np.ndarray:
     """The cells (N, 2) holding world positions (N, 2), each moved to the nearest free cell
     where it is not free (off the grid: clipped to it first)."""
     from scipy import ndimage
@@ -276,7 +276,7 @@ def to_grid_path(
     trajectory visits: positions outside the free cells move to the nearest free cell, cell
     jumps are filled with 8-connected steps, loops are cut, corners are cut (:func:`cut_corners`)
     and the goal ends the path."""
-    cells = _free_cells(np.asarray(xy, float), free)
+    cells = nearest_free_cells(np.asarray(xy, float), free)
     path: list[tuple[int, int]] = [tuple(start)]
     for c in [*map(tuple, cells), tuple(goal)]:
         if c != path[-1]:
@@ -346,7 +346,7 @@ def to_timed_grid_path(
     times = (np.arange(len(xy)) + 1) * record_dt
     steps = np.arange(1, int(times[-1] / step_s) + 1) * step_s
     at = np.stack([np.interp(steps, times, xy[:, 0]), np.interp(steps, times, xy[:, 1])], axis=1)
-    cells = _free_cells(at, free)
+    cells = nearest_free_cells(at, free)
     path = [np.array(start)]
     goal_a = np.array(goal)
     for c in [*cells, *([goal_a] * (free.shape[0] + free.shape[1]))]:

@@ -352,9 +352,13 @@ def _hand_sets(args: Args, data_dir: Path, res: dict) -> dict[str, ForceSet]:
         if not hand_presses.is_complete(path, name, args.seed):
             hand_presses.generate(folder, name, seed=args.seed, backend=args.backend_spec())
         out[name] = read_force_set(path)
-    res["hands"] = {"dir": str(folder), "frames": {k: len(v) for k, v in out.items()},
-                    "contact_frames": {k: int(v.contact.sum()) for k, v in out.items()},
-                    "s": time.perf_counter() - t0}  # fmt: skip
+    res["hands"] = {
+        "dir": str(folder),
+        "frames": {k: len(v) for k, v in out.items()},
+        "contact_frames": {k: int(v.contact.sum()) for k, v in out.items()},
+    }
+    # beside the record of the data, not in it: a shipped model's manifest keeps that record
+    res["hands_s"] = time.perf_counter() - t0
     print(f"hand presses in {folder}: {res['hands']['frames']} frames")
     return out
 

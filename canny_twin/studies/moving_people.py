@@ -48,6 +48,7 @@ from canny_twin.scenes.passing import (
     HallwayScene,
     PassRecord,
     grid_to_world_path,
+    nearest_free_cells,
     run_pass,
     to_grid_path,
     to_timed_grid_path,
@@ -76,14 +77,9 @@ def _cells(xy: np.ndarray) -> np.ndarray:
 
 
 def _snap(free: np.ndarray, xy: np.ndarray) -> tuple[int, int]:
-    """The free cell nearest to a world position."""
-    cell = hallway.world_to_cell(xy)
-    cell = np.clip(cell, 0, np.array(free.shape) - 1)
-    if free[tuple(cell)]:
-        return int(cell[0]), int(cell[1])
-    cand = np.argwhere(free)
-    k = int(np.argmin(((cand - cell) ** 2).sum(axis=1)))
-    return int(cand[k, 0]), int(cand[k, 1])
+    """The free cell nearest to a world position (the demonstrations' rule)."""
+    cell = nearest_free_cells(np.asarray(xy, float)[None], free)[0]
+    return int(cell[0]), int(cell[1])
 
 
 # --- demonstrations ------------------------------------------------------------------------------
