@@ -197,3 +197,13 @@ def test_a_run_of_some_sections_keeps_the_others_with_their_own_provenance() -> 
     assert res["a"] == {"x": 10, "provenance": {"commit": "new"}}  # this run's own stays
     assert res["b"]["provenance"] == {"commit": "b's"}
     assert res["c"]["provenance"] == {"commit": "old"}  # from before per-section provenance
+
+
+def test_contact_dropouts_count_single_samples_lost_between_two_in_contact() -> None:
+    from canny_twin.studies.whole_body import contact_dropouts
+
+    # a lone sample below the people's 0.5 N touch inside a press counts (twice here, one of
+    # them 0.3 N); a gap of two samples and the press's two ends do not
+    forces = np.array([0.0, 20.0, 0.0, 22.0, 21.0, 0.0, 0.0, 19.0, 0.3, 18.0, 0.0])
+    assert contact_dropouts(forces) == (2, 5)
+    assert contact_dropouts(np.zeros(4)) == (0, 0)

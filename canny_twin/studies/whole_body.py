@@ -170,6 +170,16 @@ def steady_press_reading(runtime=None) -> dict:
     return out
 
 
+HAND_CONTACT_N = 0.5  # the people's own touch threshold (Person.observe_contact)
+
+
+def contact_dropouts(forces: np.ndarray, touch_n: float = HAND_CONTACT_N) -> tuple[int, int]:
+    """(samples without contact between two with it, samples with contact) of one pass's 50 Hz
+    hand forces |F| (pure): how often the ground truth loses a press for a single sample."""
+    on = np.asarray(forces, dtype=float) > touch_n
+    return int((~on[1:-1] & on[:-2] & on[2:]).sum()), int(on.sum())
+
+
 def tdnn_reading_section(participants: int = 6, seed: int = 1, log=print,
                          tdnn_runtime: Path | None = None) -> dict:  # fmt: skip
     """The TDNN's estimate of the simulated people's presses, beside the hands' true force: a
@@ -188,6 +198,7 @@ def tdnn_reading_section(participants: int = 6, seed: int = 1, log=print,
     pop = people_model.study_population()[:participants]
     ratios: dict[str, list[float]] = {"driving": [], "standing": []}
     raw: dict[str, list[float]] = {"driving": [], "standing": []}  # the tared F/T reading
+    hands: list[float] = []  # the pass's planar |hand| per step, for contact_dropouts
 
     def reader(key: str):
         estimator = "tdnn" if tdnn_runtime is None else TDNNRuntime.load(tdnn_runtime)
@@ -202,18 +213,24 @@ def tdnn_reading_section(participants: int = 6, seed: int = 1, log=print,
             percept = shadow.read(reading)
             _, rotation = scene.twin.sensor_frame()
             h = float(np.linalg.norm(hand[:2]))
+            hands.append(h)
             if h > PRESS_MIN_N:
                 ratios[key].append(float(np.linalg.norm((rotation @ percept.wrench[:3])[:2]) / h))
                 raw[key].append(float(np.linalg.norm((rotation @ reading.ft[:3])[:2]) / h))
 
         return on_step
 
+    dropouts = [0, 0]
     for k, participant in enumerate(pop):
         scene = passing.HallwayScene(lay, [participant])
         for s, start in enumerate(hallway.CYCLE1_START_CELLS):
             path = np.stack([hallway.cell_centre(start), lay.goal_xy])
+            hands.clear()
             passing.run_pass(scene, path, force_source="ft", seed=seed + 2 * k + s,
                              on_step=reader("driving"))  # fmt: skip
+            gaps, touching = contact_dropouts(np.array(hands))
+            dropouts[0] += gaps
+            dropouts[1] += touching
     pusher = people_model.Participant("standing", 0.8, 1, 0.03, 25.0, 0.66)
     scene = passing.HallwayScene(lay, [pusher])
     scene.reset(scene.people[0].xy + np.array([0.6, -0.3]), seed=seed)
@@ -229,6 +246,9 @@ def tdnn_reading_section(participants: int = 6, seed: int = 1, log=print,
     out: dict = {f"tdnn_over_hand.{key}": median(v) for key, v in ratios.items()}
     out.update({f"raw_over_hand.{key}": median(v) for key, v in raw.items()})
     out.update({f"samples.{key}": len(v) for key, v in ratios.items()})
+    # the hands' ground truth itself: MuJoCo's default contact holds a press 0.1-0.5 mm deep,
+    # and the shell's rocking lifts the hand off it for a few 2 ms physics steps now and then
+    out["hand_dropouts_pct.driving"] = 100.0 * dropouts[0] / max(dropouts[1], 1)
     out["steady_press"] = steady = steady_press_reading(
         None if tdnn_runtime is None else TDNNRuntime.load(tdnn_runtime)
     )
@@ -243,6 +263,10 @@ def tdnn_reading_section(participants: int = 6, seed: int = 1, log=print,
         f"({out['samples.driving']} samples), standing {out['tdnn_over_hand.standing']:.2f} "
         f"({out['samples.standing']}); the tared F/T reading / hand: driving "
         f"{out['raw_over_hand.driving']:.2f}, standing {out['raw_over_hand.standing']:.2f}"
+    )
+    log(
+        f"hands' ground truth: {out['hand_dropouts_pct.driving']:.1f} % of the samples in "
+        f"contact while driving read no contact between two that do ({dropouts[1]} samples)"
     )
     return out
 
