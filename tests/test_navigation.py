@@ -130,3 +130,15 @@ def test_unpushed_run_keeps_to_the_path_at_the_study_speed() -> None:
     speed = np.linalg.norm(np.diff(rec.xy[50:], axis=0), axis=1) / scene.twin.control_dt
     assert speed.mean() == pytest.approx(navigation.NAV_SPEED, abs=0.03)
     assert np.abs(rec.xy[:, 1] - path[0, 1]).max() < 0.03
+
+
+def test_a_callable_source_is_taken_as_it_is_without_the_lean() -> None:
+    # the hand presses' recorder runs the F/T path, whose reading holds the lean already
+    class Twin(_Leaning):
+        def read(self):
+            return None
+
+    twin = Twin(6.0)
+    fb = navigation.ForceFeedback(source=lambda reading, rotation: np.array([4.0, -1.0]))
+    fb.reset()
+    np.testing.assert_allclose(fb.force(twin, np.zeros(3)), [4.0, -1.0])

@@ -51,7 +51,10 @@ SETS = {
 YIELD_RANGE = (0.3, 1.0)
 START_OFFSET_M = 0.4  # CannyPush-v0's start_offset (hallway.CYCLE1_START_OFFSET)
 MAX_TIME_S = 30.0
-GENERATOR = 1  # bump when the recorded episodes change
+#: Bump when the recorded episodes change. 2: the recorder's F/T-path yield no longer gets the
+#: shell's lean added a second time (ForceFeedback added it to every callable source from
+#: f839017 on; the shipped perception TDNN learned from sets made before that, as 2 makes them).
+GENERATOR = 2
 
 
 class _Recorder:

@@ -30,10 +30,12 @@ The interaction force comes from a selectable source (:func:`force_source`):
   the external wrench in the sensor frame and the impact point), or a callable returning the
   planar world force directly.
 
-Every source but ``"ft"`` estimates the external force alone, so :class:`ForceFeedback` adds
-what the F/T reading holds besides it and push following depends on: the weight of a leaning
-shell (:func:`~canny_twin.robot.sensors.lean_force`), which drives a base a hand has tipped back
-under its shell (``ForceFeedback.lean``).
+The named sources but ``"ft"``, a perception and a force filter estimate the external force
+alone, so :class:`ForceFeedback` adds what the F/T reading holds besides it and push following
+depends on: the weight of a leaning shell (:func:`~canny_twin.robot.sensors.lean_force`), which
+drives a base a hand has tipped back under its shell (``ForceFeedback.lean``). A callable's
+force is taken as it is: the callable knows what it holds (the hand presses' recorder,
+``data.hand_presses``, runs the F/T path, whose reading holds the lean already).
 """
 
 from __future__ import annotations
@@ -216,7 +218,8 @@ class ForceFeedback:
     """v_c = k F of Eq. 5.7 from a selectable force source (see the module docstring).
 
     ``lean`` (default on): F also holds the shell's lean for the sources that estimate the
-    external force alone ("tdnn", "contact", a filter). The study's F/T path reads a leaning
+    external force alone ("tdnn", "contact", a perception, a filter; a callable's force is taken
+    as it is). The study's F/T path reads a leaning
     shell's weight as a push towards the lean and so drives the base back under it; without
     that, a base that a hand had tipped a few degrees braked under its leaning shell when the
     hand let go and fell over (19 % of ``CannyPush-v0``'s episodes on the TDNN,
@@ -233,6 +236,7 @@ class ForceFeedback:
         if isinstance(self.source, ContactPerception):  # as "tdnn", on its own estimator
             self._ft = self._contact = None
             self._perception = self.source
+            self._as_given = False
             return
         if isinstance(self.source, str):
             if self.source not in FORCE_SOURCES:
@@ -247,6 +251,8 @@ class ForceFeedback:
         self._ft = FtForceFilter() if self.source == "ft" else None
         self._contact = ContactForceFilter() if self.source == "contact" else None
         self._perception = ContactPerception("tdnn") if self.source == "tdnn" else None
+        # a callable's force is the caller's, taken as it is (no lean added)
+        self._as_given = not isinstance(self.source, (str, ExternalForceEstimator))
 
     def reset(self, twin: Any = None) -> None:
         """A new run begins; with the ``"tdnn"`` source and ``twin``, the perception starts from
@@ -267,13 +273,14 @@ class ForceFeedback:
     def force(self, twin: Any, contact_force: np.ndarray) -> np.ndarray:
         """The planar world force (2,) the robot reacts to: the source's force and, with
         ``lean``, the shell's lean past the F/T path's dead band (:func:`lean_push`) for every
-        source but the F/T path, whose reading holds it."""
+        source but the F/T path, whose reading holds it, and a callable, whose force is taken
+        as it is."""
         _, rotation = twin.sensor_frame()
         if self._ft is not None:
             reading = twin.read()
             return self._ft.update_world(reading.ft, reading.imu_acc, rotation)
         force = self._external(twin, contact_force, rotation)
-        return force + lean_push(rotation) if self.lean else force
+        return force + lean_push(rotation) if self.lean and not self._as_given else force
 
     def _external(self, twin: Any, contact_force: np.ndarray, rotation: np.ndarray) -> np.ndarray:
         """The planar world force of a source that estimates the external force alone."""
