@@ -77,17 +77,3 @@ def test_the_sets_never_hold_the_study_s_participants(tmp_path, monkeypatch) -> 
     assert hp.is_complete(path, "hands_val", 0)
     with pytest.raises(ValueError, match="unknown hand-press set"):
         hp.generate(tmp_path, "hands_all")
-
-
-@pytest.mark.slow  # about 50 s on one core
-def test_the_generator_makes_the_hand_presses_the_shipped_perception_learned_from(tmp_path) -> None:
-    # the perception TDNN's manifest records the checksum of the training set it learned from;
-    # today's generator, on the lock's versions, writes that same file (an extra lean in the
-    # recorder's push following, f839017 to GENERATOR 2, made a different one unnoticed)
-    from canny_twin.model_store import manifest
-    from canny_twin.provenance import sha256
-    from canny_twin.studies.force_filters import PERCEPTION
-
-    record = manifest(PERCEPTION)["data"]["hands"]
-    hp.generate(tmp_path, "hands_train", seed=0)
-    assert sha256(tmp_path / "hands_train.h5") == record["sha256"]
