@@ -637,10 +637,17 @@ def stage_push(args: argparse.Namespace, log: Progress) -> StageResult:
         ("passes in which the robot tipped over", f"{100 * twin['tipped']:.0f} %", "-"),
     ]
     try:
-        ppo = social_navigation.evaluate_shipped_ppo()
-        log(f"push: shipped PPO baseline on {ppo['episodes']} fresh episodes: {ppo}")
+        if args.full:  # retrain the baseline at the shipped one's budget (about 5 minutes)
+            log("push: PPO baseline on CannyPush-v0, retrained at the full budget")
+            section = social_navigation.run_ppo(data=None, quick=False, seed=0,
+                                                out=_results(args))  # fmt: skip
+            ppo = section["ppo"]
+            what = f"PPO baseline retrained ({section['budget_steps']:,} steps)"
+        else:
+            ppo, what = social_navigation.evaluate_shipped_ppo(), "shipped PPO baseline"
+        log(f"push: {what} on {ppo['episodes']} fresh episodes: {ppo}")
         out.rows.append((
-            f"shipped PPO baseline on CannyPush-v0, {ppo['episodes']} fresh episodes: "
+            f"{what} on CannyPush-v0, {ppo['episodes']} fresh episodes: "
             "success / pushes / min distance",
             f"{100 * ppo['success']:.0f} % / {ppo['pushes']:.1f} / {ppo['min_dist_m']:.2f} m",
             "beyond the thesis",
@@ -754,13 +761,15 @@ def stage_contact(args: argparse.Namespace, log: Progress) -> StageResult:
                 "", "<= 5 % each",
                 None if res is None else all(v is not None and v <= 5.0 for v in mixups), basis),
     ]  # fmt: skip
-    quick = {"episodes": 6, "seconds": 5.0}
-    log("contact: false alarms of the raw reading and the TDNN perception (quick: "
-        f"{quick['episodes']} episodes of {quick['seconds']:.0f} s per motion type)")  # fmt: skip
-    fa = whole_body.false_alarm_section(quick["episodes"], quick["seconds"], seed=0,
+    # the full run's budget is whole_body's own (results/whole_body.json false_alarms)
+    size = "full" if args.full else "quick"
+    budget = whole_body.FULL if args.full else {"episodes": 6, "seconds": 5.0}
+    log(f"contact: false alarms of the raw reading and the TDNN perception ({size}: "
+        f"{budget['episodes']} episodes of {budget['seconds']:.0f} s per motion type)")  # fmt: skip
+    fa = whole_body.false_alarm_section(budget["episodes"], budget["seconds"], seed=0,
                                         log=lambda s: None)  # fmt: skip
-    basis_fa = (f"quick run, {quick['episodes']} episodes of {quick['seconds']:.0f} s per motion "
-                "in 3 test rooms")  # fmt: skip
+    basis_fa = (f"{size} run, {budget['episodes']} episodes of {budget['seconds']:.0f} s per "
+                "motion in 3 test rooms")  # fmt: skip
     for motion in ("spinning", "braking"):
         raw, filt = (
             fa[f"false_alarms_per_h.raw.{motion}"],
@@ -778,7 +787,7 @@ def stage_contact(args: argparse.Namespace, log: Progress) -> StageResult:
                                       seed=0, seconds=12.0)  # fmt: skip
         out.files.append(replay.path)
         log(f"contact: replay of a push episode, {len(replay.events)} events classified")
-    out.rows.append(("missed contacts, raw / TDNN perception (quick)",
+    out.rows.append((f"missed contacts, raw / TDNN perception ({size})",
                      f"{num(fa['missed_contacts_pct.raw'])} / "
                      f"{num(fa['missed_contacts_pct.filtered'])} %", ""))  # fmt: skip
     _reaction_in_the_hallway(args, log, backend, out)

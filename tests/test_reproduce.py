@@ -114,3 +114,65 @@ def test_the_full_force_stage_retrains_the_perception_tdnn_too(tmp_path, monkeyp
         out = reproduce.stage_force(args, log=lambda s: None)
         assert [o.hands for o in runs] == ([False, True] if full else [False])
         assert any("perception TDNN" in row[0] for row in out.rows) == full
+
+
+def test_the_full_push_stage_retrains_the_ppo_baseline(tmp_path, monkeypatch):
+    """``--full`` retrains the PPO baseline at its shipped budget; the quick mode evaluates the
+    shipped policy (both shown in the stage's rows, labelled)."""
+    from canny_twin.studies import social_navigation
+
+    twin = {"min_dist_error_m": 0.05, "pushes": {"cycle1": 1.6, "cycle2": 1.2},
+            "push_force_n": {"p95": 40.0}, "k_combined": -0.9, "k_mean": -1.0, "k_median": -1.0,
+            "paths": {"learned": {"min_dist_m": {"mean": 0.7}}}, "tipped": 0.0}  # fmt: skip
+    metrics = {"min_dist_m": 0.9, "pushes": 0.3, "success": 0.8, "return": 6.0, "episodes": 10}
+    calls = []
+    monkeypatch.setattr(social_navigation, "run_twin", lambda **k: twin)
+    monkeypatch.setattr(social_navigation, "run_ppo", lambda **k: calls.append(("train", k))
+                        or {"ppo": metrics, "budget_steps": 150_000})  # fmt: skip
+    monkeypatch.setattr(social_navigation, "evaluate_shipped_ppo",
+                        lambda: calls.append(("shipped", {})) or metrics)  # fmt: skip
+    for full in (True, False):
+        calls.clear()
+        args = argparse.Namespace(full=full, out=tmp_path, workers=1, backend="local",
+                                  address=None)  # fmt: skip
+        out = reproduce.stage_push(args, log=lambda s: None)
+        assert [c[0] for c in calls] == (["train"] if full else ["shipped"])
+        if full:
+            assert calls[0][1]["quick"] is False
+        row = next(r for r in out.rows if "PPO" in r[0])
+        assert ("retrained (150,000 steps)" in row[0]) == full and row[1] == "80 % / 0.3 / 0.90 m"
+
+
+def test_the_full_contact_stage_counts_false_alarms_at_the_full_budget(tmp_path, monkeypatch):
+    from canny_twin.studies import contact_types, whole_body
+
+    budgets = []
+    fa = {f"false_alarms_per_h.{s}.{m}": v for s, v in (("raw", 10.0), ("filtered", 0.0))
+          for m in ("spinning", "braking")}  # fmt: skip
+    fa.update({"missed_contacts_pct.raw": 0.0, "missed_contacts_pct.filtered": 0.0})
+
+    def fake_false_alarms(episodes, seconds, seed, log=print):
+        budgets.append((episodes, seconds))
+        return fa
+
+    monkeypatch.setattr(whole_body, "false_alarm_section", fake_false_alarms)
+    monkeypatch.setattr(contact_types, "run", lambda **k: {
+        "net": {"accuracy": 0.95, "push_as_collision_pct": 0.5, "collision_as_push_pct": 2.0},
+        "counts": {"test": {"push": 10}}})  # fmt: skip
+    monkeypatch.setattr(contact_types, "evaluate_shipped", lambda *a, **k: {
+        "accuracy": 0.95, "push_as_collision_pct": 0.5, "collision_as_push_pct": 2.0,
+        "events": 10})  # fmt: skip
+    monkeypatch.setattr(reproduce, "_reaction_in_the_hallway", lambda *a: None)
+    import canny_twin.replay.contact_types as replay
+
+    monkeypatch.setattr(replay, "write_contact_replay", lambda *a, **k: argparse.Namespace(
+        path=tmp_path / "x.rrd", events=[]))  # fmt: skip
+    for full in (True, False):
+        budgets.clear()
+        args = argparse.Namespace(full=full, out=tmp_path, workers=1, backend="local",
+                                  address=None)  # fmt: skip
+        out = reproduce.stage_contact(args, log=lambda s: None)
+        want = (whole_body.FULL["episodes"], whole_body.FULL["seconds"]) if full else (6, 5.0)
+        assert budgets == [want]
+        spin = next(f for f in out.findings if f.key == "contact.fewer_false_alarms_spinning")
+        assert spin.basis.startswith("full run" if full else "quick run") and spin.met
