@@ -109,6 +109,8 @@ EASE_OFF_TILT = math.radians(5.0)
 WALK_CONCERN_S = 3.0
 #: Contact gaps shorter than this count as one push, s.
 PUSH_MERGE_GAP = 0.3
+#: |hand force| above which a hand touches the shell (a push starts), N.
+TOUCH_N = 0.5
 
 
 def person_name(index: int) -> str:
@@ -738,7 +740,7 @@ class Person:
     def observe_contact(self, model: mujoco.MjModel, data: mujoco.MjData) -> PushEvent:
         """After the physics step: record the hand force and count pushes."""
         force = self.hand_force(model, data)
-        contact = bool(np.linalg.norm(force) > 0.5)
+        contact = bool(np.linalg.norm(force) > TOUCH_N)
         if contact:
             if data.time - self._last_contact_t > PUSH_MERGE_GAP:
                 self.pushes += 1

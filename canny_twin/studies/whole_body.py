@@ -170,13 +170,13 @@ def steady_press_reading(runtime=None) -> dict:
     return out
 
 
-HAND_CONTACT_N = 0.5  # the people's own touch threshold (Person.observe_contact)
-
-
-def contact_dropouts(forces: np.ndarray, touch_n: float = HAND_CONTACT_N) -> tuple[int, int]:
+def contact_dropouts(forces: np.ndarray, touch_n: float | None = None) -> tuple[int, int]:
     """(samples without contact between two with it, samples with contact) of one pass's 50 Hz
-    hand forces |F| (pure): how often the ground truth loses a press for a single sample."""
-    on = np.asarray(forces, dtype=float) > touch_n
+    hand forces |F| (pure): how often the ground truth loses a press for a single sample.
+    ``touch_n``: the contact threshold, N (default the people's own, ``people.TOUCH_N``)."""
+    from canny_twin.scenes.people import TOUCH_N
+
+    on = np.asarray(forces, dtype=float) > (TOUCH_N if touch_n is None else touch_n)
     return int((~on[1:-1] & on[:-2] & on[2:]).sum()), int(on.sum())
 
 
