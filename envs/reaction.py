@@ -70,7 +70,7 @@ class ReactionEvent:
 
     onset_step: int
     kind: str  # one of CLASSES
-    impact_point: np.ndarray  # (3,) world, NaN where the estimate had none at the onset
+    impact_point: np.ndarray  # (3,) world, where first perceived; NaN if never before its class
 
 
 @dataclass
@@ -157,12 +157,19 @@ class ContactReaction:
                        np.r_[reading.imu_acc, reading.imu_gyro], twist)[0]  # fmt: skip
         done = self._detector.update(row)
         if self._detector.onset is not None:  # an event starts: comply, keep where it pressed
-            point = percept.impact_point
-            self._onset_points[self._detector.onset] = (
-                origin + rotation @ point if np.isfinite(point).all() else np.full(3, np.nan)
-            )
+            self._onset_points[self._detector.onset] = np.full(3, np.nan)
             if self.mode == "drive":
                 self.mode = "comply"
+        # an event keeps the first point where it is perceived: its onset sample's or, where the
+        # estimate there has none (below 5 N as a press starts), the next one that has a point
+        # before the event is classified (else a collision stopped the robot with no map mark)
+        if any(np.isnan(p).any() for p in self._onset_points.values()):
+            point = percept.impact_point
+            if np.isfinite(point).all():
+                world = origin + rotation @ point
+                for onset, kept in self._onset_points.items():
+                    if np.isnan(kept).any():
+                        self._onset_points[onset] = world
         event = None
         for onset, window in done:
             kind = CLASSES[int(self.runtime.classify(window[None])[0])]

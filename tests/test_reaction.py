@@ -75,6 +75,21 @@ def test_a_collision_stops_and_marks_a_lean_hands_back() -> None:
     assert modes[3] == "comply" and modes[-1] == "drive" and not lean.marks
 
 
+def test_a_collision_perceived_without_a_point_at_its_onset_is_marked_where_it_gets_one() -> None:
+    # the first samples of a press can lie below the 5 N from which an estimate has an impact
+    # point: the event keeps the first point perceived before it is classified
+    stop = ContactReaction(runtime=_Always("collision"))
+    reading = SimpleNamespace(ft=np.zeros(6), imu_acc=np.zeros(3), imu_gyro=np.zeros(3))
+    for k in range(3 + 50):
+        force = 0.0 if k < 3 else 60.0
+        point = np.array([0.24, 0.1, 0.6]) if k >= 6 else np.full(3, np.nan)
+        percept = SimpleNamespace(wrench=np.r_[force, 0.0, 0.0, 0.0, 0.0, 0.0], p_push=1.0,
+                                  impact_point=point)  # fmt: skip
+        stop.observe(percept, reading, np.zeros(3), np.eye(3), np.array([1.0, 2.0, 0.0]))
+    assert stop.stopped and len(stop.events) == 1
+    np.testing.assert_allclose(stop.marks[0], [1.24, 2.1, 0.6])
+
+
 def test_driving_into_furniture_stops_at_a_classified_collision_marked_where_it_hit() -> None:
     env = gym.make("CannyCollision-v0", room=1, reaction=True, max_episode_steps=600)
     env.reset(seed=1)

@@ -12,8 +12,11 @@ def test_a_short_shard_counts_its_steps_and_episodes() -> None:
     assert part["steps"] == 400
     assert part["crashes"] == 0 and part["nonfinite"] == 0 and part["mujoco_warnings"] == 0
     # the sign-flip drive runs into the room's furniture (a perceived collision, with contact)
-    # or tips over long before the 750-step limit: episodes end early
-    assert part["episodes"] >= 2 and part["perceived"] >= 1 and part["tipped"] >= 1
+    # or tips over long before the 750-step limit: every episode but the shard's last ends so
+    # (which of the two ends which episode moves with the physics' last bits: mujoco 4.0.1 tips
+    # once in these five, 4.1.0 not at all)
+    assert part["episodes"] >= 2
+    assert part["perceived"] + part["tipped"] >= part["episodes"] - 1
     assert part["perceived_free"] == 0, "the TDNN perceives no collision without contact"
 
 
