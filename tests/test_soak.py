@@ -17,8 +17,8 @@ def test_a_short_shard_counts_its_steps_and_episodes() -> None:
     # once in these five, 4.1.0 not at all)
     assert part["episodes"] >= 2
     assert part["perceived"] + part["tipped"] >= part["episodes"] - 1
-    # most perceived collisions touched something (the raw reading's: 1.4 %, results/soak.json):
-    # none of 4.0.1's four, four of 4.1.0's five
+    # most perceived collisions touched something: all of 4.0.1's four, four of 4.1.0's five
+    # (of the raw reading's in the sign-flip soak, 98.6 % touched nothing: results/soak.json)
     assert 2 * part["perceived_free"] < part["perceived"], "the TDNN perceives collisions"
 
 
