@@ -233,10 +233,13 @@ class ForceFeedback:
 
     def __post_init__(self) -> None:
         self.last_percept = None  # a TDNN source's perception of the last force (diagnostics)
+        # a callable's force is the caller's, taken as it is (no lean added)
+        self._as_given = not isinstance(
+            self.source, (str, ContactPerception, ExternalForceEstimator)
+        )
         if isinstance(self.source, ContactPerception):  # as "tdnn", on its own estimator
             self._ft = self._contact = None
             self._perception = self.source
-            self._as_given = False
             return
         if isinstance(self.source, str):
             if self.source not in FORCE_SOURCES:
@@ -251,8 +254,6 @@ class ForceFeedback:
         self._ft = FtForceFilter() if self.source == "ft" else None
         self._contact = ContactForceFilter() if self.source == "contact" else None
         self._perception = ContactPerception("tdnn") if self.source == "tdnn" else None
-        # a callable's force is the caller's, taken as it is (no lean added)
-        self._as_given = not isinstance(self.source, (str, ExternalForceEstimator))
 
     def reset(self, twin: Any = None) -> None:
         """A new run begins; with the ``"tdnn"`` source and ``twin``, the perception starts from
