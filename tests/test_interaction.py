@@ -105,15 +105,37 @@ def test_obstacle_avoidance_path_passes_close() -> None:
     assert social.PERSON_INFLATION <= d < social.PERSON_INFLATION + 0.15
 
 
-def test_ground_truth_force_source_still_reaches_the_goal(pushed) -> None:
+@pytest.fixture(scope="module")
+def felt(pushed) -> passing.PassRecord:
+    """The pushed run's pass with the robot yielding to the hands' true force."""
+    scene, _ = pushed
+    start = hallway.cell_centre(hallway.CYCLE1_START_CELLS[1])
+    return passing.run_pass(scene, np.stack([start, scene.layout.goal_xy]), force_source="contact")
+
+
+def test_ground_truth_force_source_still_reaches_the_goal(pushed, felt) -> None:
     scene, _ = pushed
     lay = scene.layout
-    start = hallway.cell_centre(hallway.CYCLE1_START_CELLS[1])
-    rec = passing.run_pass(scene, np.stack([start, lay.goal_xy]), force_source="contact")
+    rec = felt
     assert rec.reached and rec.pushes >= 1
     assert social.min_dist(rec.xy, lay.people_xy) > 0.55
     up = scene.twin.data.xmat[scene.twin.ids.base_body].reshape(3, 3)[2, 2]
     assert up > 0.95  # still upright
+
+
+def test_the_ft_path_yields_to_its_own_braking_after_the_hand_lets_go(pushed, felt) -> None:
+    """The same pass yielding to the F/T path and to the hands' true force: the F/T path's robot
+    yields to more than the hands gave, most of it with no hand on the shell (braking its own
+    yield reads as a push in the same direction), while the true force's robot yields to the
+    hands and the shell's lean alone. Why the F/T path's learned distances lie closer to the
+    people's preferences than the true force's (``benchmarks/whole_body.py --sections push``)."""
+    from canny_twin.studies.social_navigation import reaction_stats
+
+    ft, truth = reaction_stats([pushed[1]]), reaction_stats([felt])
+    # measured at writing: F/T 2.27 x, 65 % without a hand; true force 0.97 x, 17 % (the
+    # contact source's low-pass after the release, the lean, the hands' dropouts)
+    assert ft["impulse_over_hand"] > 1.5 and ft["impulse_without_hand_pct"] > 40.0
+    assert 0.8 < truth["impulse_over_hand"] < 1.3 and truth["impulse_without_hand_pct"] < 25.0
 
 
 def test_reset_into_a_person_or_wall_raises(pushed) -> None:

@@ -89,6 +89,20 @@ def test_force_stats_count_only_samples_in_contact() -> None:
     assert wb.force_stats([np.zeros((3, 2))])["p95"] is None
 
 
+def test_reaction_stats_weigh_what_the_robot_yielded_to_against_the_hands() -> None:
+    from types import SimpleNamespace
+
+    from canny_twin.studies.social_navigation import reaction_stats
+
+    hand = np.array([[10.0, 0.0], [0.0, 10.0], [0.0, 0.0], [0.2, 0.0]])
+    yielded = np.array([[10.0, 0.0], [0.0, 10.0], [3.0, 4.0], [5.0, 0.0]])
+    s = reaction_stats([SimpleNamespace(force=hand, reaction=yielded)])
+    assert s["impulse_over_hand"] == pytest.approx(30.0 / 20.2)
+    assert s["impulse_without_hand_pct"] == pytest.approx(100.0 * 10.0 / 30.0)
+    with pytest.raises(ValueError, match="reaction samples"):
+        reaction_stats([SimpleNamespace(force=hand, reaction=yielded[:3])])
+
+
 def test_targets_mark_what_the_sections_measured() -> None:
     res = {
         "false_alarms": {

@@ -181,6 +181,7 @@ class PassRecord:
     discomfort: float  # time integral of the first person's discomfort, m s
     tipped: bool = False  # the base tilted past C.TIPPED_TILT: the pass ended there
     people_track: np.ndarray | None = None  # (T, P, 2) the people's positions (walkers move)
+    reaction: np.ndarray | None = None  # (T, 2) the force F of v_c = k F the robot yielded to, N
 
 
 def run_pass(
@@ -207,7 +208,7 @@ def run_pass(
     scene.reset(follower.path[0], seed=seed, walks=walks)
     twin = scene.twin
     feedback.reset(twin)
-    xs, fs, track = [], [], []
+    xs, fs, track, reacted = [], [], [], []
     discomfort = 0.0
     reached = tipped = False
     hand = np.zeros(3)  # the hands' force after the previous step (what "contact" reads)
@@ -219,13 +220,15 @@ def run_pass(
         if pushes_enabled:
             scene.people_act()
         v = follower.velocity(pose[:2]) if velocity is None else velocity(scene, twin.data.time)
-        v = v + feedback.velocity(feedback.force(twin, hand))
+        reaction = feedback.force(twin, hand)
+        v = v + feedback.velocity(reaction)
         twin.step(navigation_twist(v, yaw=pose[2], yaw_ref=ROBOT_YAW))
         hand = scene.observe()
         if on_step is not None:
             on_step(scene, hand)
         xs.append(twin.base_pose()[:2])
         fs.append(hand[:2])
+        reacted.append(reaction)
         track.append(scene.people_xy)
         if scene.people:
             discomfort += scene.people[0].event.discomfort_m * twin.control_dt
@@ -242,6 +245,7 @@ def run_pass(
         discomfort=discomfort,
         tipped=tipped,
         people_track=np.array(track).reshape(len(xs), len(scene.people), 2),
+        reaction=np.array(reacted).reshape(len(xs), 2),
     )
 
 

@@ -374,6 +374,29 @@ def force_stats(forces: list[np.ndarray]) -> dict:
     }
 
 
+def reaction_stats(records: list) -> dict:
+    """What the robot yielded to (the F of v_c = k F, ``PassRecord.reaction``) beside the hands'
+    force, over the runs' samples (pure): ``impulse_over_hand``, the sum of |F| over the sum of
+    |hand| (1 for a source that feels the hands alone); ``impulse_without_hand_pct``, the share
+    of the sum of |F| in samples no hand touches (|hand| <= ``people.TOUCH_N``), which is what
+    the robot yielded to of its own motion: the F/T path's reading of a base that brakes its own
+    yield holds on after the hand lets go."""
+    from canny_twin.scenes.people import TOUCH_N
+
+    reaction = np.concatenate([np.linalg.norm(np.reshape(r.reaction, (-1, 2)), axis=1)
+                               for r in records])  # fmt: skip
+    hand = np.concatenate([np.linalg.norm(np.reshape(r.force, (-1, 2)), axis=1) for r in records])
+    if reaction.shape != hand.shape:
+        raise ValueError(f"{reaction.size} reaction samples against {hand.size} hand samples")
+    total = float(reaction.sum())
+    return {
+        "impulse_over_hand": total / float(hand.sum()) if hand.sum() > 0 else None,
+        "impulse_without_hand_pct": 100.0 * float(reaction[hand <= TOUCH_N].sum()) / total
+        if total > 0
+        else None,
+    }
+
+
 def _twin_section(results: list, props: dict, combined, combined_s: float, t0: float) -> dict:
     """The twin section of the results: errors, pushes, path summaries, IRL and participants."""
     errors = [r.learned_min_dist - r.participant.preferred_distance_m for r in results]

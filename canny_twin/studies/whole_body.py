@@ -424,7 +424,7 @@ def push_section(
     from canny_twin.scenes import hallway, passing
     from canny_twin.scenes import people as people_model
     from canny_twin.studies.interaction import combined_irl
-    from canny_twin.studies.social_navigation import twin_participant
+    from canny_twin.studies.social_navigation import reaction_stats, twin_participant
 
     population = people_model.study_population()[:participants]
     out: dict = {"participants": participants}
@@ -453,17 +453,22 @@ def push_section(
             "run_time_s": float(np.mean([rec.duration_s for rec in passes])),
             "min_dist_m": float(np.mean([_min_dist(rec) for rec in passes])),
             "push_force_n": force_stats([rec.force for rec in passes]),
+            # why the F/T path's robot keeps further away than one that feels the hands alone
+            "reaction": reaction_stats(passes),
             "theta_mean": thetas.mean(axis=0).tolist(),
             # the real figure's fit: one IRL on everyone's cycle 2 (the target's k)
             "theta_combined": [float(x) for x in combined.theta],
             "wall_s": time.perf_counter() - t0,
         }
         v = out[source]
+        over = v["reaction"]["impulse_over_hand"] or float("nan")
+        alone = v["reaction"]["impulse_without_hand_pct"] or float("nan")
         log(
             f"push {source:7s}: learned distance error {v['min_dist_error_m']:.3f} m, "
             f"{v['pushes_per_run']:.2f} pushes/run, reached {100 * v['reached']:.0f} %, tipped "
             f"{100 * v['tipped']:.0f} %, hand force "
-            f"p95 {v['push_force_n']['p95']:.1f} N, k {v['theta_combined'][-1]:.2f} "
+            f"p95 {v['push_force_n']['p95']:.1f} N, yielded to {over:.2f} x the hands' "
+            f"impulse ({alone:.0f} % with no hand on the shell), k {v['theta_combined'][-1]:.2f} "
             f"(per-participant mean {v['theta_mean'][-1]:.2f})  "
             f"({v['wall_s']:.0f} s)"
         )
