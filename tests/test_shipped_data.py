@@ -1,7 +1,8 @@
 """The data each shipped model learned from is what today's generators make: the checksum a
 model's manifest records is the one a fresh generation on the lock's versions writes (same seed,
-same bytes). Slow (minutes each): ``pytest -m slow tests/test_shipped_data.py``. A failure means
-a generator's output changed without its GENERATOR version (and the model's retraining)."""
+same bytes). Slow (minutes each, the collision datasets about 12): ``pytest -m slow
+tests/test_shipped_data.py``. A failure means a generator's output changed without its
+GENERATOR version (and the model's retraining)."""
 
 from __future__ import annotations
 
@@ -42,3 +43,23 @@ def test_the_contact_events_are_the_ones_the_contact_type_net_learned_from(tmp_p
 
     path = contact_types.generate(tmp_path, seed=0, backend=Backend(workers=2), log=lambda s: None)
     assert sha256(path) == manifest("contact_type_net")["data"]["sha256"]
+
+
+@pytest.mark.parametrize(
+    ("model", "near_miss"),
+    [("collision_dilated_fcn_thesis", None), ("collision_dilated_fcn_twin", (0.05, 0.10))],
+    ids=["thesis_examples", "twin_examples"],
+)
+def test_the_collision_datasets_are_the_ones_the_fcns_learned_from(
+    tmp_path, model: str, near_miss: tuple[float, float] | None
+) -> None:
+    # about 12 minutes each on two cores: the 200,000 examples of benchmarks/
+    # collision_full_dilated.py; the LeNet of each recipe learned from the same file
+    from canny_twin.studies import collision_full, collision_maps
+
+    lenet = model.replace("dilated_fcn", "lenet")
+    _, made, _, _ = collision_maps.dataset(
+        tmp_path, collision_full.EXAMPLES, 0, near_miss=near_miss, backend=Backend(workers=2)
+    )
+    assert made["sha256"] == manifest(model)["data"]["sha256"]
+    assert made["sha256"] == manifest(lenet)["data"]["sha256"]
