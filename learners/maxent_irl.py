@@ -540,7 +540,7 @@ class PolicySolution:
     state_reward: np.ndarray  # (X, Y) r_p + r_d (what Fig. 5.12 shows), nan in obstacles
     values: np.ndarray  # (X, Y) soft values, -inf where the goal is out of reach
     policy: np.ndarray  # (X, Y, 8) p(a|s)
-    visitation: np.ndarray  # (X, Y) expected visits from the start
+    visitation: np.ndarray | None  # (X, Y) expected visits from the start (None: not asked)
     nominal: np.ndarray  # (X, Y) nominal path cells
 
 
@@ -552,8 +552,10 @@ def solve_policy(
     goal: Cell,
     people: np.ndarray,
     config: IRLConfig = IRLConfig(),
+    visitation: bool = True,
 ) -> PolicySolution:
-    """Soft values, MaxEnt policy and visitation of a reward (cell parameters) in a scene."""
+    """Soft values, MaxEnt policy and (``visitation``) the expected visits of a reward (cell
+    parameters) in a scene; a caller that only drives the policy skips the visits."""
     free = np.asarray(free, dtype=bool)
     start = grid_mdp.as_cell(start, shape=free.shape, name="start")
     goal = grid_mdp.as_cell(goal, shape=free.shape, name="goal")
@@ -567,18 +569,20 @@ def solve_policy(
         tol=config.vi_tol,
         rtol=config.vi_rtol,
     )
-    visit, _ = grid_mdp.state_visitation_graph(
-        graph=graph,
-        policy=sol.policy,
-        start=graph.state(start, name="start"),
-        min_mass=config.min_mass,
-    )
+    visit = None
+    if visitation:
+        visit, _ = grid_mdp.state_visitation_graph(
+            graph=graph,
+            policy=sol.policy,
+            start=graph.state(start, name="start"),
+            min_mass=config.min_mass,
+        )
     state = _state_reward(np.asarray(theta, float), features.person_dist2, features.nominal_dist2)
     return PolicySolution(
         reward=reward,
         state_reward=np.where(free, state, np.nan),
         values=graph.to_grid(sol.values, fill=-np.inf),
         policy=graph.policy_to_grid(sol.policy),
-        visitation=graph.to_grid(visit),
+        visitation=None if visit is None else graph.to_grid(visit),
         nominal=features.nominal,
     )

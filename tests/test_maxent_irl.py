@@ -93,6 +93,14 @@ def test_graph_reward_equals_the_dense_reward_of_eq_5_27():
         rewards=dense, goal=group.goal, tol=1e-12, rtol=0.0
     )
     np.testing.assert_allclose(sol.values, values, atol=1e-9)
+    # expected visits from the start (Eq. 5.17): at least one at the start, the absorbing goal
+    # not counted
+    assert sol.visitation[tuple(group.start)] >= 1.0 - 1e-9
+    assert sol.visitation[tuple(group.goal)] == 0.0
+    lean = mi.solve_policy(theta=theta, free=free, start=group.start, goal=group.goal,
+                           people=group.people, config=_TIGHT, visitation=False)  # fmt: skip
+    assert lean.visitation is None
+    np.testing.assert_array_equal(lean.policy, sol.policy)
 
 
 def test_learning_raises_the_likelihood_of_the_demonstrations():

@@ -144,9 +144,8 @@ def most_likely_path(policy: np.ndarray, *, start: hallway.Cell, goal: hallway.C
 
 def _sample(theta: np.ndarray, free: np.ndarray, lay: hallway.HallwayLayout, people: np.ndarray,
             n: int, rng: np.random.Generator) -> list[np.ndarray]:  # fmt: skip
-    sol = mi.solve_policy(
-        theta=theta, free=free, start=lay.start_cell, goal=lay.goal_cell, people=people
-    )
+    sol = mi.solve_policy(theta=theta, free=free, start=lay.start_cell, goal=lay.goal_cell,
+                          people=people, visitation=False)  # fmt: skip
     return [
         grid_mdp.sample_path(policy=sol.policy, start=lay.start_cell, goal=lay.goal_cell, rng=rng)
         for _ in range(n)
@@ -194,9 +193,8 @@ def run_participant(
     res.theta2 = irl2.theta
     res.irl_iterations = (irl1.iterations, irl2.iterations)
     # path replay: learned policy, the person's own preferred path, obstacle avoidance only
-    final = mi.solve_policy(
-        theta=irl2.theta, free=free, start=lay.start_cell, goal=lay.goal_cell, people=people
-    )
+    final = mi.solve_policy(theta=irl2.theta, free=free, start=lay.start_cell,
+                            goal=lay.goal_cell, people=people, visitation=False)  # fmt: skip
     res.learned_paths = [
         grid_mdp.sample_path(policy=final.policy, start=lay.start_cell, goal=lay.goal_cell,
                              rng=rng)

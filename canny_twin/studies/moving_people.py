@@ -119,7 +119,8 @@ class StaticPlanner:
             start = _snap(self.free, xy)
             if start != tuple(self.goal):
                 sol = mi.solve_policy(theta=self.theta, free=self.free, start=start,
-                                      goal=self.goal, people=_cells(scene.people_xy))  # fmt: skip
+                                      goal=self.goal, people=_cells(scene.people_xy),
+                                      visitation=False)  # fmt: skip
                 cells = most_likely_path(sol.policy, start=start, goal=self.goal)
                 path = grid_to_world_path(cells)
                 path[0] = xy
