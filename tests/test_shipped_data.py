@@ -53,8 +53,9 @@ def test_the_contact_events_are_the_ones_the_contact_type_net_learned_from(tmp_p
 def test_the_collision_datasets_are_the_ones_the_fcns_learned_from(
     tmp_path, model: str, near_miss: tuple[float, float] | None
 ) -> None:
-    # about 12 minutes each on two cores: the 200,000 examples of benchmarks/
-    # collision_full_dilated.py; the LeNet of each recipe learned from the same file
+    # about 12 minutes each on two cores alone (both: 1,769 s beside other work), the 200,000
+    # examples of benchmarks/collision_full_dilated.py; each recipe's LeNet learned from the
+    # same file
     from canny_twin.studies import collision_full, collision_maps
 
     lenet = model.replace("dilated_fcn", "lenet")
