@@ -221,3 +221,13 @@ def test_contact_dropouts_count_single_samples_lost_between_two_in_contact() -> 
     forces = np.array([0.0, 20.0, 0.0, 22.0, 21.0, 0.0, 0.0, 19.0, 0.3, 18.0, 0.0])
     assert contact_dropouts(forces) == (2, 5)
     assert contact_dropouts(np.zeros(4)) == (0, 0)
+
+
+def test_tdnn_reading_reports_a_run_without_presses_instead_of_failing(monkeypatch) -> None:
+    # a hand that never presses above PRESS_MIN_N (a contact too soft to register, as a softer
+    # hand aimed at the equal-area cylinder was) leaves no ratio: the section says so
+    monkeypatch.setattr(wb, "PRESS_MIN_N", 1e9)
+    lines: list[str] = []
+    out = wb.tdnn_reading_section(1, 1, log=lines.append)
+    assert out["tdnn_over_hand.driving"] is None and out["samples.driving"] == 0
+    assert any("driving n/a (0 samples)" in line for line in lines)

@@ -258,11 +258,15 @@ def tdnn_reading_section(participants: int = 6, seed: int = 1, log=print,
         f"{STEADY_HEIGHTS_M} m and forces {STEADY_FORCES_N} N; at 1.05 m and 25 N "
         f"{min(steady['1.05m_25N']):.2f}-{max(steady['1.05m_25N']):.2f}"
     )
+
+    def ratio(key: str) -> str:  # a pass with no press above PRESS_MIN_N has no ratio
+        return "n/a" if out[key] is None else f"{out[key]:.2f}"
+
     log(
-        f"TDNN / hand force, median: driving {out['tdnn_over_hand.driving']:.2f} "
-        f"({out['samples.driving']} samples), standing {out['tdnn_over_hand.standing']:.2f} "
+        f"TDNN / hand force, median: driving {ratio('tdnn_over_hand.driving')} "
+        f"({out['samples.driving']} samples), standing {ratio('tdnn_over_hand.standing')} "
         f"({out['samples.standing']}); the tared F/T reading / hand: driving "
-        f"{out['raw_over_hand.driving']:.2f}, standing {out['raw_over_hand.standing']:.2f}"
+        f"{ratio('raw_over_hand.driving')}, standing {ratio('raw_over_hand.standing')}"
     )
     log(
         f"hands' ground truth: {out['hand_dropouts_pct.driving']:.1f} % of the samples in "
