@@ -101,6 +101,8 @@ def test_reaction_stats_weigh_what_the_robot_yielded_to_against_the_hands() -> N
     assert s["impulse_without_hand_pct"] == pytest.approx(100.0 * 10.0 / 30.0)
     with pytest.raises(ValueError, match="reaction samples"):
         reaction_stats([SimpleNamespace(force=hand, reaction=yielded[:3])])
+    with pytest.raises(ValueError, match="has no reaction"):
+        reaction_stats([SimpleNamespace(force=hand, reaction=None)])
 
 
 def test_targets_mark_what_the_sections_measured() -> None:

@@ -383,6 +383,8 @@ def reaction_stats(records: list) -> dict:
     yield holds on after the hand lets go."""
     from canny_twin.scenes.people import TOUCH_N
 
+    if any(r.reaction is None for r in records):
+        raise ValueError("a record has no reaction: made by passing.run_pass before c4d3f75?")
     reaction = np.concatenate([np.linalg.norm(np.reshape(r.reaction, (-1, 2)), axis=1)
                                for r in records])  # fmt: skip
     hand = np.concatenate([np.linalg.norm(np.reshape(r.force, (-1, 2)), axis=1) for r in records])
