@@ -32,6 +32,7 @@ from canny_twin.learners import grid_mdp
 from canny_twin.learners import maxent_irl as mi
 from canny_twin.provenance import REPO, provenance
 from canny_twin.scenes.force_stick import MAX_PUSH_FORCE
+from canny_twin.scenes.people import TOUCH_N
 
 #: Published figures (../shared/data/passing-demos/README.md, thesis Sec. 5.5.3 and Fig. 5.11).
 PUBLISHED = {
@@ -381,8 +382,6 @@ def reaction_stats(records: list) -> dict:
     of the sum of |F| in samples no hand touches (|hand| <= ``people.TOUCH_N``), which is what
     the robot yielded to of its own motion: the F/T path's reading of a base that brakes its own
     yield holds on after the hand lets go."""
-    from canny_twin.scenes.people import TOUCH_N
-
     if any(r.reaction is None for r in records):
         raise ValueError("a record has no reaction: made by passing.run_pass before c4d3f75?")
     reaction = np.concatenate([np.linalg.norm(np.reshape(r.reaction, (-1, 2)), axis=1)
@@ -390,9 +389,9 @@ def reaction_stats(records: list) -> dict:
     hand = np.concatenate([np.linalg.norm(np.reshape(r.force, (-1, 2)), axis=1) for r in records])
     if reaction.shape != hand.shape:
         raise ValueError(f"{reaction.size} reaction samples against {hand.size} hand samples")
-    total = float(reaction.sum())
+    total, hand_total = float(reaction.sum()), float(hand.sum())
     return {
-        "impulse_over_hand": total / float(hand.sum()) if hand.sum() > 0 else None,
+        "impulse_over_hand": total / hand_total if hand_total > 0 else None,
         "impulse_without_hand_pct": 100.0 * float(reaction[hand <= TOUCH_N].sum()) / total
         if total > 0
         else None,

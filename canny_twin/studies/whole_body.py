@@ -465,8 +465,10 @@ def push_section(
             "wall_s": time.perf_counter() - t0,
         }
         v = out[source]
-        over = v["reaction"]["impulse_over_hand"] or float("nan")
-        alone = v["reaction"]["impulse_without_hand_pct"] or float("nan")
+        over, alone = (
+            float("nan") if v["reaction"][key] is None else v["reaction"][key]
+            for key in ("impulse_over_hand", "impulse_without_hand_pct")
+        )
         log(
             f"push {source:7s}: learned distance error {v['min_dist_error_m']:.3f} m, "
             f"{v['pushes_per_run']:.2f} pushes/run, reached {100 * v['reached']:.0f} %, tipped "
