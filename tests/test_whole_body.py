@@ -233,3 +233,30 @@ def test_tdnn_reading_reports_a_run_without_presses_instead_of_failing(monkeypat
     out = wb.tdnn_reading_section(1, 1, log=lines.append)
     assert out["tdnn_over_hand.driving"] is None and out["samples.driving"] == 0
     assert any("driving n/a (0 samples)" in line for line in lines)
+
+
+def test_push_seed_summary_pairs_each_participant_on_both_sources() -> None:
+    def run(ft, tdnn, contact):
+        return {
+            name: {"min_dist_error_m": float(np.mean(np.abs(e))), "min_dist_errors_m": e,
+                   "pushes_per_run": 1.0}
+            for name, e in (("ft", ft), ("tdnn", tdnn), ("contact", contact))
+        }  # fmt: skip
+
+    per_seed = {
+        0: run([0.02, -0.04], [-0.10, -0.12], [-0.08, -0.06]),
+        1000: run([-0.06, 0.0], [-0.08, -0.06], [-0.07, -0.09]),
+    }
+    s = wb.push_seed_summary(per_seed)
+    assert s["seeds"] == [0, 1000]
+    assert s["tdnn"]["min_dist_error_m"] == pytest.approx([0.11, 0.07])
+    assert s["tdnn"]["sd_m"] == pytest.approx(np.std([0.11, 0.07], ddof=1))
+    d = s["tdnn_minus_ft"]
+    assert d["per_seed_m"] == pytest.approx([0.08, 0.04]) and d["within_bar_share"] == 0.5
+    # the pairs' mean is the difference of the sources' mean absolute errors
+    assert d["pairs"] == 4 and d["mean"] == pytest.approx(0.06)
+    assert d["ci95"][0] <= d["mean"] <= d["ci95"][1]
+    met = wb.targets({"push_seeds": s})
+    assert not met["push_tdnn_distance_error_within_5cm.seed_mean"]
+    with pytest.raises(ValueError, match="at least 2 seeds"):
+        wb.push_seed_summary({0: per_seed[0]})

@@ -32,6 +32,10 @@ estimate by default (``raw``: the tared reading the thesis' chapter 4 thresholds
 * ``tdnn_reading``: the TDNN's estimate of the simulated hands' presses against their true
   force, while the robot drives and yields and on a standing robot; and of steady presses
   normal to each face fed as their ideal reading (:func:`steady_press_reading`);
+* ``push_seeds`` (not in a plain run): the push section on ``--push-seeds`` path-sampling seeds,
+  each source's error per seed and the TDNN's and the true force's error minus the F/T path's
+  with a 95 % interval over the (seed, participant) pairs: how far the 5 cm bar's point figure
+  moves with the seed;
 * ``moving``: people who walk the hallway (oncoming, crossing, overtaking) and push; per
   participant the static reward and the time-extended one learned from the same pushed runs,
   each driven by its planner past new walks, pushed and relearned (the thesis' cycle 2), then
@@ -66,7 +70,10 @@ from canny_twin.studies.social_navigation import THESIS_PUSH_MAX_N, force_stats,
 RESULTS = REPO / "results"
 SECTIONS = (
     "false_alarms", "table4_1", "push", "reaction", "reaction_push", "tdnn_reading", "moving",
+    "push_seeds",
 )  # fmt: skip
+#: What a plain run measures: push_seeds repeats the push study on --push-seeds seeds (14 min).
+DEFAULT_SECTIONS = tuple(s for s in SECTIONS if s != "push_seeds")
 MOTIONS = ("forward", "turning", "spinning", "braking")  # the issue's four
 PERCEPTIONS = {"raw": None, "filtered": "tdnn"}  # CollisionConfig.perception per name
 FORCE_SOURCES = ("ft", "tdnn")  # push following: the study's F/T path, the TDNN
@@ -450,6 +457,7 @@ def push_section(
         combined = combined_irl(scene.free, results, np.array(scene.layout.people_cells))
         out[source] = {
             "min_dist_error_m": float(np.mean(np.abs(errors))),
+            "min_dist_errors_m": [float(e) for e in errors],  # per participant, signed
             "min_dist_bias_m": float(np.mean(errors)),
             "pushes_per_run": float(np.mean([rec.pushes for rec in passes])),
             "reached": float(np.mean([rec.reached for rec in passes])),
@@ -478,6 +486,67 @@ def push_section(
             f"(per-participant mean {v['theta_mean'][-1]:.2f})  "
             f"({v['wall_s']:.0f} s)"
         )
+    return out
+
+
+#: The push study's seeds in ``push_seeds``: seed + PUSH_SEED_STRIDE * i, i < --push-seeds, far
+#: enough apart that no two runs share a participant's path-sampling seed (seed + k, k < 13).
+PUSH_SEED_STRIDE = 1000
+#: Of the push study's sources, the ones compared with the F/T path in ``push_seeds``.
+PUSH_COMPARED = ("tdnn", "contact")
+
+
+def push_seed_summary(per_seed: dict[int, dict], *, bar_m: float = 0.05, seed: int = 0) -> dict:
+    """The push study's learned-distance error over seeds, from ``push_section`` results keyed by
+    seed: per source the mean error per seed and their mean and sample spread; per compared
+    source its error minus the F/T path's, per seed and over every (seed, participant) pair (the
+    same participant, path seeds and people on both sources: :func:`paired_difference`'s 95 %
+    bootstrap interval), and the share of seeds on which it lies within ``bar_m``."""
+    from canny_twin.studies.moving_people import paired_difference
+
+    if len(per_seed) < 2:
+        raise ValueError(f"a spread over seeds needs at least 2 seeds, got {len(per_seed)}")
+    seeds = sorted(per_seed)
+    out: dict = {"seeds": seeds, "bar_m": bar_m}
+    for source in PUSH_SOURCES:
+        errors = [per_seed[s][source]["min_dist_error_m"] for s in seeds]
+        out[source] = {
+            "min_dist_error_m": errors,
+            "mean_m": float(np.mean(errors)),
+            "sd_m": float(np.std(errors, ddof=1)),
+            "pushes_per_run": [per_seed[s][source]["pushes_per_run"] for s in seeds],
+        }
+    for source in PUSH_COMPARED:
+        per = [per_seed[s][source]["min_dist_error_m"] - per_seed[s]["ft"]["min_dist_error_m"]
+               for s in seeds]  # fmt: skip
+        ft = np.concatenate([np.abs(per_seed[s]["ft"]["min_dist_errors_m"]) for s in seeds])
+        other = np.concatenate([np.abs(per_seed[s][source]["min_dist_errors_m"]) for s in seeds])
+        out[f"{source}_minus_ft"] = {
+            "per_seed_m": per,
+            "within_bar_share": float(np.mean(np.asarray(per) <= bar_m)),
+            **paired_difference(ft, other, seed=seed),
+        }
+    return out
+
+
+def push_seeds_section(
+    participants: int, seeds: int, seed: int, backend: Backend, log=print
+) -> dict:
+    """The push study (:func:`push_section`) on ``seeds`` path-sampling seeds: is the TDNN's miss
+    of the 5 cm bar larger than what another seed changes? (:func:`push_seed_summary`)"""
+    per_seed = {}
+    for i in range(seeds):
+        s = seed + PUSH_SEED_STRIDE * i
+        per_seed[s] = push_section(
+            participants, s, backend, log=lambda m, s=s: log(f"[seed {s}] {m}")
+        )
+    out = {"participants": participants, **push_seed_summary(per_seed, seed=seed)}
+    for source in PUSH_COMPARED:
+        d = out[f"{source}_minus_ft"]
+        lo, hi = d["ci95"]
+        log(f"push over {seeds} seeds: {source} minus ft {d['mean']:+.3f} m (95 % interval "
+            f"{lo:+.3f} to {hi:+.3f}, {d['pairs']} pairs), within {out['bar_m']:.2f} m on "
+            f"{100 * d['within_bar_share']:.0f} % of the seeds")  # fmt: skip
     return out
 
 
@@ -698,7 +767,8 @@ def targets(res: dict) -> dict[str, bool]:
     learned map does not lose by it); push following on the TDNN learns the passing distance as
     well as the F/T path (error within 0.05 m); the hands' p95 within the thesis' 50 N; k < 0
     within a factor of 2 of the real study's -0.87, counted only where the learned passing distance
-    meets chapter 5's 0.1 m."""
+    meets chapter 5's 0.1 m; over seeds (``push_seeds``), the TDNN's mean error within 0.05 m of
+    the F/T path's."""
     met: dict[str, bool] = {}
     fa = res.get("false_alarms")
     if fa:
@@ -723,6 +793,12 @@ def targets(res: dict) -> dict[str, bool]:
             met[f"push_force_p95_le_50.{source}"] = p95 is not None and p95 <= THESIS_PUSH_MAX_N
             k, error = push[source]["theta_combined"][-1], push[source]["min_dist_error_m"]
             met[f"k_negative_within_2x.{source}"] = k_matches_real(k, error)
+    seeds = res.get("push_seeds")
+    if seeds:
+        # the same bar on the mean over seeds (the point figure above is seed 0's alone)
+        met["push_tdnn_distance_error_within_5cm.seed_mean"] = (
+            seeds["tdnn_minus_ft"]["mean"] <= seeds["bar_m"]
+        )
     rp = res.get("reaction_push")
     if rp and rp["reaction"]["as_collision_pct"] is not None:
         # the contact-types bar on the people's own hands: pushes taken for collisions
@@ -739,13 +815,22 @@ def targets(res: dict) -> dict[str, bool]:
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="small sizes (a few minutes)")
-    parser.add_argument("--sections", nargs="+", choices=SECTIONS, default=list(SECTIONS))
+    parser.add_argument(
+        "--sections",
+        nargs="+",
+        choices=SECTIONS,
+        default=list(DEFAULT_SECTIONS),
+        help="default: all but push_seeds (the push study again on more seeds)",
+    )
     parser.add_argument("--episodes", type=int, default=None, help="episodes per motion type")
     parser.add_argument("--seconds", type=float, default=None, help="length of an episode, s")
     parser.add_argument("--examples", type=int, default=None, help="collision examples per set")
     parser.add_argument("--epochs", type=int, default=None, help="dilated FCN epochs")
     parser.add_argument("--participants", type=int, default=None, help="of the 13 (push)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--push-seeds", type=int, default=5, help="push_seeds: the push study's seeds (>= 2)"
+    )
     parser.add_argument("--data", type=Path, default=REPO / "runs" / "collision_data")
     parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument(
@@ -772,6 +857,8 @@ def main(argv: list[str] | None = None) -> dict:
             budgets[key] = getattr(args, key)
     if budgets["episodes"] < 1 or budgets["seconds"] <= 0 or budgets["examples"] < 100:
         parser.error("--episodes >= 1, --seconds > 0, --examples >= 100")
+    if args.push_seeds < 2:
+        parser.error("--push-seeds >= 2 (a spread over seeds)")
     if budgets["epochs"] < 1 or not 1 <= budgets["participants"] <= 13:
         parser.error("--epochs >= 1, 1 <= --participants <= 13")
     if args.tdnn_runtime is not None:
@@ -817,6 +904,10 @@ def main(argv: list[str] | None = None) -> dict:
                 args.seed,
                 backend,
                 **(MOVING_QUICK if args.quick else MOVING_FULL),
+            )
+        elif section == "push_seeds":
+            res[section] = push_seeds_section(
+                budgets["participants"], args.push_seeds, args.seed, backend
             )
         else:
             res[section] = push_section(budgets["participants"], args.seed, backend,
