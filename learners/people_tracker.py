@@ -72,6 +72,7 @@ __all__ = [
     "Detection",
     "PeopleTracker",
     "Track",
+    "track_box",
     "associate",
     "default_measurement_model",
     "default_observation_noise",
@@ -161,6 +162,7 @@ DEFAULT_HIT = 0.8
 DEFAULT_MISS = 0.1
 DEFAULT_FALSE_ALARM = 0.01
 
+
 # --- guidance (Sec. 2.4.4) ------------------------------------------------------------------------
 V0_PEDESTRIAN = 0.4  # m/s, initial guidance speed for a pedestrian
 V0_MOBILITY_AID = 0.2  # m/s, initial guidance speed for a person with a mobility aid
@@ -188,9 +190,13 @@ class Detection:
     z: float
     cls: int
     score: float = 1.0
+    width: float = 0.0
+    """Box width and height, px: carried for the caller's evaluation in the image (a track
+    reports its last paired detection's, :func:`track_box`); the filters do not use them."""
+    height: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("u", "v", "z", "score"):
+        for name in ("u", "v", "z", "score", "width", "height"):
             value = getattr(self, name)
             try:
                 value = float(value)
@@ -201,6 +207,10 @@ class Detection:
             object.__setattr__(self, name, value)
         if self.z <= 0.0:
             raise ValueError(f"Detection.z (centroid depth) must be > 0 m, got {self.z}")
+        if self.width < 0.0 or self.height < 0.0:
+            raise ValueError(
+                f"Detection box size must be >= 0 px, got {self.width} x {self.height}"
+            )
         cls = self.cls
         if isinstance(cls, bool) or not isinstance(cls, (int, np.integer)):
             raise ValueError(f"Detection.cls must be an int class index, got {cls!r}")
@@ -570,6 +580,10 @@ class Track:
     class_probabilities: FloatArray
     age: int
     steps_unobserved: int
+    box_size: tuple[float, float] = (0.0, 0.0)
+    """(width, height) px of the last paired detection's box (:func:`track_box`)."""
+    detected_class: int = 0
+    """Class of the last paired detection (the track's class without the HMM)."""
 
     @property
     def position(self) -> FloatArray:
@@ -609,12 +623,18 @@ class _TrackState:
     belief: FloatArray
     age: int = 0
     unobserved: int = 0
+    size: tuple[float, float] = (0.0, 0.0)
+    detected: int = 0
+
+    def saw(self, d: Detection) -> None:
+        """Remember what the caller's evaluation needs of a paired detection."""
+        self.size, self.detected = (d.width, d.height), d.cls
 
     def snapshot(self) -> Track:
         arrays = [a.copy() for a in (self.x, self.p, self.belief)]
         for a in arrays:
             a.flags.writeable = False
-        return Track(self.id, *arrays, self.age, self.unobserved)
+        return Track(self.id, *arrays, self.age, self.unobserved, self.size, self.detected)
 
 
 def _check_pose(camera_pose) -> tuple[FloatArray, FloatArray]:
@@ -749,6 +769,7 @@ class PeopleTracker:
             for i in obs:  # successive updates (Sec. 2.3.2), each re-linearised
                 t.x, t.p = ekf_update(t.x, t.p, z[i], self.intr, pos, rot, self.obs_noise)
                 t.belief = hmm_correct(t.belief, dets[i].cls, self.measurement)
+                t.saw(dets[i])
             if obs:
                 t.unobserved = 0
             else:
@@ -762,7 +783,9 @@ class PeopleTracker:
                     dets[i], self.intr, pos, rot, self.obs_noise, self.velocity_sigma
                 )
                 belief = hmm_correct(uniform, dets[i].cls, self.measurement)
-                self._tracks.append(_TrackState(self._next_id, x, p, belief))
+                track = _TrackState(self._next_id, x, p, belief)
+                track.saw(dets[i])
+                self._tracks.append(track)
                 self._next_id += 1
 
         self._tracks = [t for t in self._tracks if not self._expired(t)]
@@ -773,6 +796,20 @@ class PeopleTracker:
         return (
             position_sigma(t.p) > self.max_position_sigma or int(np.argmax(t.belief)) == BACKGROUND
         )
+
+
+def track_box(track: Track, intr: Intrinsics, camera_pose) -> FloatArray | None:
+    """A track in the image for the evaluation of Fig. 2.9/2.10 (the thesis does not say how it
+    drew tracks as boxes): its last paired detection's box size centred where its position
+    projects with ``camera_pose`` (pos, rot), as (x0, y0, x1, y1) px; None behind the camera or
+    without a box size."""
+    pos, rot = _check_pose(camera_pose)
+    w, h = track.box_size
+    p = world_to_optical(np.asarray(track.position, dtype=float), pos, rot)
+    if p[2] <= 0.0 or w <= 0.0 or h <= 0.0:
+        return None
+    u, v = intr.project(p)
+    return np.array([u - w / 2.0, v - h / 2.0, u + w / 2.0, v + h / 2.0])
 
 
 # --- guidance (Sec. 2.4.4) ----------------------------------------------------------------------

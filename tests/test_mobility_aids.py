@@ -393,3 +393,11 @@ def test_a_standard_walking_frame_moves_without_jumps():
     steps = np.abs(np.diff(xs))
     assert steps.max() < 0.01  # 5 mm per 1/200 of a cycle at most: no jump at the lift's end
     assert max(xs) - min(xs) > 0.1  # it does travel a quarter stride
+
+
+def test_generate_takes_split_sizes_and_refuses_a_wrong_one(tmp_path, capsys) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        D.main(["--out", str(tmp_path / "d"), "--train-frames", "0"])
+    assert exit_.value.code == 2
+    assert "train_frames must be an int >= 1, got 0" in capsys.readouterr().err
+    assert not (tmp_path / "d" / "manifest.json").exists()

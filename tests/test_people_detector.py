@@ -132,3 +132,28 @@ def test_without_torchvision_the_detector_says_how_to_install_it(monkeypatch):
     assert pd.torchvision_available() is False
     with pytest.raises(RuntimeError, match="bash run.sh vision"):
         pd.build_detector("mobilenet")
+
+
+@needs_torchvision
+def test_the_study_trains_and_evaluates_on_a_rendered_dataset(tmp_path):
+    """benchmarks/people_detector.py's study end to end on a tiny dataset rendered small: Table
+    2.2, the HMM's measurement model, Fig. 2.8 and Fig. 2.9's stages, and a loadable network."""
+    from canny_twin.data import mobility_aids as data
+    from canny_twin.studies import people_detector as study
+
+    config = data.MobilityAidsConfig(train_frames=4, test1_frames=4, test2_frames=4,
+                                     test2_sequences=1, frames_per_scene=4, max_people=2,
+                                     width=192, height=108)  # fmt: skip
+    data.generate(tmp_path / "data", config, seed=0, log=lambda s: None)
+    res = study.run(tmp_path / "data", backbone="mobilenet", modality="rgb", iterations=2,
+                    scale=1.0, warmup=1, seed=0, quick=True, checkpoint=tmp_path / "d.pt",
+                    rois_per_image=16, log=lambda s: None)  # fmt: skip
+    assert res["data"] == {**res["data"], "train_images": 4, "test1_images": 4}
+    assert set(res["fig2_8"]) == {"10", "100", "1000"}
+    assert set(res["fig2_9_2_10"]) == set(study.STAGES)
+    m = np.asarray(res["hmm"]["measurement_model"])
+    np.testing.assert_allclose(m.sum(axis=1), 1.0)
+    assert set(res["targets"]) == {"table2_2_map_2d_within_5_points",
+                                   "table2_2_map_0.5m_within_5_points"}  # fmt: skip
+    model, cfg, _ = pd.load(tmp_path / "d.pt")
+    assert cfg.iterations == 2 and cfg.rois_per_image == 16

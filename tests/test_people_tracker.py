@@ -129,6 +129,29 @@ def test_track_survives_a_walker_braking_to_a_stop():
         assert np.linalg.norm(tracks[0].velocity) < 0.2
 
 
+def test_a_track_is_drawn_with_its_last_detections_box_where_it_is_now():
+    """track_box: the box of the last paired detection, centred on the track's projection; an
+    unobserved track's box moves with its prediction (how Fig. 2.9 counts occluded people)."""
+    pose = camera_pose(0.0, 0.0, 0.0)
+    tracker = pt.PeopleTracker(INTR)
+    position = np.array([4.0, 0.0, HEIGHT])
+    for k, size in enumerate([(80.0, 200.0), (90.0, 210.0)]):
+        d = detect(position + [0.0, 0.1 * k, 0.0], pose, cls=3)
+        (track,) = tracker.step([pt.Detection(d.u, d.v, d.z, 3, width=size[0], height=size[1])],
+                                pose, DT)  # fmt: skip
+    assert track.box_size == (90.0, 210.0) and track.detected_class == 3
+    box = pt.track_box(track, INTR, pose)
+    u, v = INTR.project(np.array(pose[1]).T @ (track.position - pose[0]))
+    np.testing.assert_allclose(box, [u - 45.0, v - 105.0, u + 45.0, v + 105.0])
+    (unseen,) = tracker.step([], pose, DT)  # no detection: predicted on along its velocity
+    assert unseen.steps_unobserved == 1 and unseen.box_size == (90.0, 210.0)
+    assert pt.track_box(unseen, INTR, pose)[0] != box[0]
+    behind = camera_pose(0.0, 0.0, math.pi)
+    assert pt.track_box(unseen, INTR, behind) is None
+    with pytest.raises(ValueError, match="box size"):
+        pt.Detection(100.0, 100.0, 2.0, 0, width=-1.0)
+
+
 # --- data association -----------------------------------------------------------------------------
 
 

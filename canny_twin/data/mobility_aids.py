@@ -744,10 +744,25 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help=f"a quick size ({QUICK.train_frames}/{QUICK.test1_frames}/"
                         f"{QUICK.test2_frames} frames) instead of the thesis' "
                         "11,000/4,317/1,801")  # fmt: skip
+    for split, full in (("train", MobilityAidsConfig.train_frames),
+                        ("test1", MobilityAidsConfig.test1_frames),
+                        ("test2", MobilityAidsConfig.test2_frames)):  # fmt: skip
+        parser.add_argument(
+            f"--{split}-frames",
+            type=int,
+            default=None,
+            help=f"frames of {split} (the thesis' {full:,}; overrides --quick)",
+        )
     add_backend_arguments(parser)
     args = parser.parse_args(argv)
     backend = backend_from_args(parser, args)
     config = QUICK if args.quick else MobilityAidsConfig()
+    sizes = {f"{split}_frames": getattr(args, f"{split}_frames")
+             for split in ("train", "test1", "test2")}  # fmt: skip
+    try:
+        config = dataclasses.replace(config, **{k: v for k, v in sizes.items() if v is not None})
+    except ValueError as err:  # MobilityAidsConfig names the size that is wrong
+        parser.error(str(err))
     start = time.perf_counter()
     path = generate(make_folder(args.out), config, seed=args.seed, backend=backend)
     manifest = json.loads(path.read_text())
