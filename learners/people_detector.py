@@ -86,6 +86,15 @@ def depth_loss(pred: torch.Tensor, target: torch.Tensor, labels: torch.Tensor) -
     return DEPTH_WEIGHT * err / max(1, labels.numel())
 
 
+def _matched_depths(depths: torch.Tensor, matched: torch.Tensor) -> torch.Tensor:
+    """Each sampled proposal's label depth: an image with no person in it (torchvision matches its
+    proposals to index 0 of an empty label list, all background) gives NaN, which
+    :func:`depth_loss` masks."""
+    if depths.numel() == 0:
+        return torch.full(matched.shape, float("nan"), dtype=torch.float32, device=matched.device)
+    return depths[matched]
+
+
 class _DepthRoIHeads(nn.Module):
     """torchvision's RoIHeads (box branch) plus the centroid-depth output (Fig. 2.3)."""
 
@@ -104,7 +113,8 @@ class _DepthRoIHeads(nn.Module):
         depth = self.depth(x).squeeze(-1)
         if self.training:
             loss_cls, loss_box = rh.fastrcnn_loss(class_logits, box_regression, labels, reg_targets)
-            target_z = torch.cat([t["depths"][m] for t, m in zip(targets, matched, strict=True)])
+            target_z = torch.cat([_matched_depths(t["depths"], m)
+                                  for t, m in zip(targets, matched, strict=True)])  # fmt: skip
             loss_z = depth_loss(depth, target_z, torch.cat(labels))
             return [], {"loss_classifier": loss_cls, "loss_box_reg": loss_box, "loss_depth": loss_z}
         return self._postprocess(class_logits, box_regression, depth, proposals, image_shapes), {}

@@ -74,6 +74,19 @@ def test_a_detector_learns_one_image_with_its_depth():
 
 
 @needs_torchvision
+def test_an_image_with_nobody_in_it_trains_as_background():
+    """A frame where no person is visible (the synthetic scenes have them) has no label depths:
+    its proposals' depth targets are NaN and masked, not an index into an empty tensor."""
+    cfg = pd.DetectorConfig(iterations=2, batch=2, warmup=1, proposals_train=50,
+                            rois_per_image=16, **SIZE)  # fmt: skip
+    rng = np.random.default_rng(0)
+    samples = [_sample(rng, classes=()), _sample(rng, classes=(1,))]
+    _, history = pd.train(lambda i: samples[i], 2, cfg, log=lambda *_: None, every=1)
+    assert all(np.isfinite(r["loss_depth"]) for r in history)
+    assert pd._matched_depths(torch.zeros(0), torch.zeros(3, dtype=torch.int64)).isnan().all()
+
+
+@needs_torchvision
 def test_save_and_load_give_the_same_detections(tmp_path):
     torch.manual_seed(0)
     cfg = pd.DetectorConfig(**SIZE)
