@@ -21,6 +21,8 @@ TORCH="torch==2.13.0"
 # torchvision 0.29.1 for Python 3.11: a CUDA build, 5.5 GB in a venv, so it lives in its own
 # .venv-vision (bash run.sh vision) and the default set-up and CI stay at 2.5 GB.
 VISION_TORCH="torch==2.14.1 torchvision==0.29.1"
+# The tracker's MOTA and IDF1 (motmetrics, with what it pulls in: the versions it was tested with)
+VISION_EXTRA="motmetrics==1.4.0 pandas==3.1.2 python-dateutil==4.0.0 tzdata==2026.6 xmltodict==1.1.1"
 
 say() { echo "set-up: $*" >&2; }
 
@@ -126,8 +128,9 @@ vision() {  # .venv-vision: the lock with torch 2.14.1 + torchvision 0.29.1 (see
   local reqs
   reqs="$(mktemp)"
   grep -v '^torch==' "$LOCK" >"$reqs"
-  # shellcheck disable=SC2086  # two pins
-  locked_venv .venv-vision 8 "$LOCK with $VISION_TORCH (5.5 GB, a few minutes)" "$reqs" $VISION_TORCH
+  # shellcheck disable=SC2086  # lists of pins
+  locked_venv .venv-vision 8 "$LOCK with $VISION_TORCH and motmetrics (5.5 GB, a few minutes)" \
+    "$reqs" $VISION_TORCH $VISION_EXTRA
   rm -f "$reqs"
 }
 

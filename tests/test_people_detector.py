@@ -163,10 +163,33 @@ def test_the_study_trains_and_evaluates_on_a_rendered_dataset(tmp_path):
                     rois_per_image=16, log=lambda s: None)  # fmt: skip
     assert res["data"] == {**res["data"], "train_images": 4, "test1_images": 4}
     assert set(res["fig2_8"]) == {"10", "100", "1000"}
-    assert set(res["fig2_9_2_10"]) == set(study.STAGES)
+    assert set(res["fig2_9_2_10"]) == {*study.STAGES, "ekf_mot", "hmm_mot"}
+    mot = res["fig2_9_2_10"]["hmm_mot"]  # motmetrics is in .venv-vision
+    assert mot["sequences"] == 1 and mot["num_objects"] > 0
     m = np.asarray(res["hmm"]["measurement_model"])
     np.testing.assert_allclose(m.sum(axis=1), 1.0)
     assert set(res["targets"]) == {"table2_2_map_2d_within_5_points",
                                    "table2_2_map_0.5m_within_5_points"}  # fmt: skip
     model, cfg, _ = pd.load(tmp_path / "d.pt")
     assert cfg.iterations == 2 and cfg.rois_per_image == 16
+
+
+def test_mot_metrics_count_a_switch_a_miss_and_a_false_track():
+    """CLEAR MOT on three frames of two people: frame 2 swaps a track's id (one switch), frame 3
+    misses one person and adds a track on nobody. motmetrics is in .venv-vision."""
+    pytest.importorskip("motmetrics")
+    from canny_twin.studies import people_detector as study
+
+    a, b, nobody = [0, 0, 10, 20], [50, 0, 60, 20], [100, 0, 110, 20]
+    frames = [
+        (["p", "q"], np.array([a, b], float), [1, 2], np.array([a, b], float)),
+        (["p", "q"], np.array([a, b], float), [1, 3], np.array([a, b], float)),
+        (["p", "q"], np.array([a, b], float), [1, 4], np.array([a, nobody], float)),
+    ]
+    m = study.mot_metrics(frames)
+    assert m["num_objects"] == 6 and m["num_switches"] == 1
+    assert m["num_misses"] == 1 and m["num_false_positives"] == 1
+    assert m["mota"] == pytest.approx(1.0 - 3 / 6)
+    pooled = study._pool_mot([m, m])
+    assert pooled["num_objects"] == 12 and pooled["mota"] == pytest.approx(m["mota"])
+    assert study._pool_mot([m, None]) is None

@@ -159,14 +159,61 @@ def _pose(image: dict) -> tuple[np.ndarray, np.ndarray]:
     return m[:3, 3], m[:3, :3]
 
 
+#: IoU a track's box needs with a person's label to count as tracking them (CLEAR MOT), as the
+#: detection metrics' pairing.
+MOT_IOU = 0.5
+
+
+def mot_metrics(frames: list[tuple[list, np.ndarray, list, np.ndarray]]) -> dict | None:
+    """MOTA, MOTP-free CLEAR MOT counts and IDF1 (``motmetrics``) of one sequence's tracks:
+    ``frames`` holds per frame (label ids, label boxes, track ids, track boxes), boxes x0 y0 x1
+    y1; a track matches a label where their IoU >= MOT_IOU (class-agnostic). None where
+    motmetrics is not installed (it is in ``.venv-vision``)."""
+    try:
+        import motmetrics as mm
+    except ImportError:
+        return None
+    from canny_twin.learners import detection_metrics as dm
+
+    acc = mm.MOTAccumulator(auto_id=True)
+    number: dict = {}  # motmetrics 1.4 takes numeric ids only: each identity's first-seen index
+    for label_ids, label_boxes, track_ids, track_boxes in frames:
+        label_ids = [number.setdefault(k, len(number)) for k in label_ids]
+        overlap = dm.iou(np.reshape(label_boxes, (-1, 4)), np.reshape(track_boxes, (-1, 4)))
+        # motmetrics' own iou_matrix uses np.asfarray, which NumPy 2 removed
+        acc.update(list(label_ids), list(track_ids),
+                   np.where(overlap >= MOT_IOU, 1.0 - overlap, np.nan))  # fmt: skip
+    names = ["mota", "idf1", "num_switches", "num_false_positives", "num_misses",
+             "num_objects", "mostly_tracked", "mostly_lost"]  # fmt: skip
+    summary = mm.metrics.create().compute(acc, metrics=names, name="s")
+    return {k: float(summary[k].iloc[0]) for k in names}
+
+
+def _pool_mot(parts: list[dict]) -> dict | None:
+    """Sequences' MOT figures pooled: counts summed, MOTA recomputed from them, IDF1 weighted
+    by each sequence's objects (an approximation of IDF1 over the pooled identities)."""
+    if not parts or any(p is None for p in parts):
+        return None
+    total = {k: sum(p[k] for p in parts) for k in parts[0] if k not in ("mota", "idf1")}
+    n = total["num_objects"]
+    errors = total["num_switches"] + total["num_false_positives"] + total["num_misses"]
+    total["mota"] = 1.0 - errors / n if n else float("nan")
+    total["idf1"] = sum(p["idf1"] * p["num_objects"] for p in parts) / n if n else float("nan")
+    total["sequences"] = len(parts)
+    return total
+
+
 def framework_stages(dets: list, labs: list, images: list[dict], intr, thresholds: dict,
-                     measurement: np.ndarray) -> dict:  # fmt: skip
+                     measurement: np.ndarray,
+                     label_ids: list[list] | None = None) -> dict:  # fmt: skip
     """Fig. 2.9 / 2.10 on test set 2's sequences: precision, recall, F1 (2D) and the mean centroid
     depth error of the thresholded detections (``detection``), of the EKF's tracks drawn as
     boxes with their last detection's class (``ekf``: the tracker with an uninformative HMM,
     which deletes no track) and with the HMM's most likely class (``hmm``: the measurement model
     of test set 1). ``images``: the COCO image entries in the order of ``dets``/``labs`` (their
-    sequence, time and camera pose); ``intr``: the detector's image's intrinsics."""
+    sequence, time and camera pose); ``intr``: the detector's image's intrinsics; ``label_ids``:
+    per image the labels' person identities (``track_id``), for the trackers' MOTA and IDF1
+    (``<stage>_mot``, beyond the thesis; :func:`mot_metrics`)."""
     from canny_twin.learners import detection_metrics as dm
     from canny_twin.learners import people_tracker as pt
 
@@ -184,8 +231,10 @@ def framework_stages(dets: list, labs: list, images: list[dict], intr, threshold
         by_sequence: dict[str, list[int]] = {}
         for i, im in enumerate(images):
             by_sequence.setdefault(im["sequence"], []).append(i)
+        mot_parts = []
         for order in by_sequence.values():
             order.sort(key=lambda i: images[i]["frame_index"])
+            mot_frames = []
             tracker = pt.PeopleTracker(intr, measurement=model)
             last_t = None
             for i in order:
@@ -199,17 +248,24 @@ def framework_stages(dets: list, labs: list, images: list[dict], intr, threshold
                     if np.isfinite(z) and z > 0.0
                 ]  # fmt: skip
                 pose = _pose(im)
-                boxes, cls, depth = [], [], []
+                boxes, cls, depth, ids = [], [], [], []
                 for tr in tracker.step(observations, pose, dt):
                     box = pt.track_box(tr, intr, pose)
                     if box is None:
                         continue
                     boxes.append(box)
+                    ids.append(tr.id)
                     cls.append(tr.detected_class if stage == "ekf" else tr.most_likely_class)
                     depth.append(pt.measure(tr.state, intr, *pose)[2])
                 tracked[i] = dm.ImageDetections(np.reshape(boxes, (-1, 4)), np.ones(len(boxes)),
                                                 np.array(cls, int), np.array(depth))  # fmt: skip
+                if label_ids is not None:
+                    mot_frames.append((label_ids[i], labs[i].boxes, ids, tracked[i].boxes))
+            if label_ids is not None:
+                mot_parts.append(mot_metrics(mot_frames))
         out[stage] = dm.precision_recall_f1(tracked, labs, classes)
+        if label_ids is not None:
+            out[f"{stage}_mot"] = _pool_mot(mot_parts)
     return out
 
 
@@ -290,9 +346,10 @@ def run(data_dir: Path, *, backbone: str, modality: str, iterations: int, scale:
     hmm = res["hmm"]
     saved = hmm["class_thresholds"]  # None: a class without detections keeps nothing
     thresholds = {c: math.inf if saved[k] is None else saved[k] for c, k in enumerate(CLASSES)}
+    ids = [[a["track_id"] for a in test2.labels(im["id"], modality)] for im in test2.coco["images"]]
     res["fig2_9_2_10"] = framework_stages(
         dets2, labs2, test2.coco["images"], Intrinsics.kinect(width, height), thresholds,
-        np.asarray(hmm["measurement_model"]),
+        np.asarray(hmm["measurement_model"]), label_ids=ids,
     )  # fmt: skip
     res["targets"] = targets(res)
     return res
@@ -330,9 +387,11 @@ def report(res: dict, log=print) -> None:
     for stage in STAGES:
         if stage in stages:
             v = stages[stage]
+            mot = stages.get(f"{stage}_mot")
+            mot_text = "" if not mot else f", MOTA {mot['mota']:.3f}, IDF1 {mot['idf1']:.3f}"
             log(f"  Fig. 2.9/2.10 (test set 2) {stage:9s}: precision {v['precision']:.3f}, recall "
                 f"{v['recall']:.3f}, F1 {v['f1']:.3f}, depth error "
-                f"{v['mean_abs_depth_error']:.2f} m")  # fmt: skip
+                f"{v['mean_abs_depth_error']:.2f} m{mot_text}")  # fmt: skip
     for key, ok in res["targets"].items():
         log(f"  {key}: {'met' if ok else 'MISSED'}")
 
