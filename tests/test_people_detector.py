@@ -172,6 +172,16 @@ def test_the_study_trains_and_evaluates_on_a_rendered_dataset(tmp_path):
                                    "table2_2_map_0.5m_within_5_points"}  # fmt: skip
     model, cfg, _ = pd.load(tmp_path / "d.pt")
     assert cfg.iterations == 2 and cfg.rois_per_image == 16
+    # the saved network evaluated again gives the same figures; at another size it is refused
+    again = study.run(tmp_path / "data", backbone="mobilenet", modality="rgb", iterations=2,
+                      scale=1.0, warmup=1, seed=0, quick=True, checkpoint=tmp_path / "x.pt",
+                      trained=tmp_path / "d.pt", log=lambda s: None)  # fmt: skip
+    assert again["table2_2"] == res["table2_2"] and again["train_s"] is None
+    assert not (tmp_path / "x.pt").exists()
+    with pytest.raises(ValueError, match="trained on 192 x 108 images"):
+        study.run(tmp_path / "data", backbone="mobilenet", modality="rgb", iterations=2,
+                  scale=0.5, warmup=1, seed=0, quick=True, checkpoint=tmp_path / "x.pt",
+                  trained=tmp_path / "d.pt", log=lambda s: None)  # fmt: skip
 
 
 def test_mot_metrics_count_a_switch_a_miss_and_a_false_track():

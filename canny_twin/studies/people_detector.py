@@ -283,8 +283,9 @@ def targets(res: dict) -> dict[str, bool]:
 
 def run(data_dir: Path, *, backbone: str, modality: str, iterations: int, scale: float,
         warmup: int, seed: int, quick: bool, checkpoint: Path, proposals_train: int = 2000,
-        rois_per_image: int = 512, log=print) -> dict:  # fmt: skip
-    """Train on ``data_dir``'s training split, evaluate on its test set 1; the results dict."""
+        rois_per_image: int = 512, trained: Path | None = None, log=print) -> dict:  # fmt: skip
+    """Train on ``data_dir``'s training split (or take the ``trained`` checkpoint), evaluate on its
+    test sets 1 and 2; the results dict."""
     from canny_twin.data import mobility_aids as data
     from canny_twin.learners import people_detector as pd
     from canny_twin.studies.mobility_aids import samples
@@ -306,13 +307,26 @@ def run(data_dir: Path, *, backbone: str, modality: str, iterations: int, scale:
                                rois_per_image=rois_per_image)  # fmt: skip
     load, n = samples(train, modality, size)
     device = str(pd.device())
-    log(f"detector {backbone}/{modality}: {iterations} iterations on {n} training images "
-        f"({width} x {height}) on {device}")  # fmt: skip
-    t0 = time.perf_counter()
-    model, history = pd.train(load, n, config, log=log, every=max(1, iterations // 10))
-    train_s = time.perf_counter() - t0
-    checkpoint.parent.mkdir(parents=True, exist_ok=True)
-    pd.save(model, checkpoint, config, {"data_images_sha256": manifest["images_sha256"]})
+    if trained is None:
+        log(f"detector {backbone}/{modality}: {iterations} iterations on {n} training images "
+            f"({width} x {height}) on {device}")  # fmt: skip
+        t0 = time.perf_counter()
+        model, history = pd.train(load, n, config, log=log, every=max(1, iterations // 10))
+        train_s = time.perf_counter() - t0
+        checkpoint.parent.mkdir(parents=True, exist_ok=True)
+        pd.save(model, checkpoint, config, {"data_images_sha256": manifest["images_sha256"]})
+    else:  # evaluate a trained network (its own configuration) on this dataset
+        model, trained_config, meta = pd.load(trained)
+        if (trained_config.backbone, trained_config.modality) != (backbone, modality):
+            raise ValueError(f"{trained} is a {trained_config.backbone}/{trained_config.modality} "
+                             f"detector, not {backbone}/{modality}")  # fmt: skip
+        if (trained_config.max_size, trained_config.min_size) != (width, height):
+            raise ValueError(f"{trained} was trained on {trained_config.max_size} x "
+                             f"{trained_config.min_size} images, not {width} x {height}: give "
+                             f"the --scale it was trained with")  # fmt: skip
+        config, history, train_s, checkpoint = trained_config, [], None, Path(trained)
+        log(f"detector {backbone}/{modality}: evaluating {trained} ({width} x {height}) on "
+            f"{device}")  # fmt: skip
     pd.set_proposals(model, 1000)  # Table 2.2 with torchvision's default test-time proposals
     dets, labs, _ = detections_on(model, test, modality, size)
     res = {
@@ -433,8 +447,18 @@ def main(argv: list[str] | None = None) -> dict:
         default=None,
         help="where the trained network goes (default runs/people_detector/)",
     )
+    parser.add_argument(
+        "--evaluate",
+        type=Path,
+        default=None,
+        metavar="CHECKPOINT",
+        help="evaluate this trained detector instead of training one (with the "
+        "--scale and the budget flags it was trained with, for the file name)",
+    )
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
+    if args.evaluate is not None and not args.evaluate.is_file():
+        parser.error(f"--evaluate: no file {args.evaluate}")
     if not pd.torchvision_available():
         parser.error(
             "the detector needs torchvision: run it in `bash run.sh vision`'s .venv-vision"
@@ -463,7 +487,7 @@ def main(argv: list[str] | None = None) -> dict:
     checkpoint = args.checkpoint or REPO / "runs" / "people_detector" / f"{suffix}.pt"
     start = time.perf_counter()
     res = run(folder, backbone=args.backbone, modality=args.modality, quick=args.quick,
-              seed=args.seed, checkpoint=checkpoint, **budget)  # fmt: skip
+              seed=args.seed, checkpoint=checkpoint, trained=args.evaluate, **budget)  # fmt: skip
     res["reduced"] = budget != FULL
     res["wall_s"] = time.perf_counter() - start
     res["provenance"] = provenance()
