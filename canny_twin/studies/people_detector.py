@@ -486,11 +486,13 @@ def main(argv: list[str] | None = None) -> dict:
                       seed=args.seed)  # fmt: skip
     checkpoint = args.checkpoint or REPO / "runs" / "people_detector" / f"{suffix}.pt"
     start = time.perf_counter()
+    # the code this process runs is the code at its start, not what is checked out at its end
+    run_provenance = provenance()
     res = run(folder, backbone=args.backbone, modality=args.modality, quick=args.quick,
               seed=args.seed, checkpoint=checkpoint, trained=args.evaluate, **budget)  # fmt: skip
     res["reduced"] = budget != FULL
     res["wall_s"] = time.perf_counter() - start
-    res["provenance"] = provenance()
+    res["provenance"] = run_provenance
     report(res)
     args.out.mkdir(parents=True, exist_ok=True)
     target = args.out / f"people_detector_{suffix}.json"
