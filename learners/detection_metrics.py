@@ -71,6 +71,7 @@ __all__ = [
     "confusion_counts",
     "depth_errors",
     "evaluate",
+    "image_passes",
     "iou",
     "map_vs_depth_threshold",
     "match_class",
@@ -610,7 +611,7 @@ def confusion_counts(
         for what, cls in (("detection", det.classes), ("label", lab.classes)):
             if (cls >= n_classes).any():
                 raise ValueError(f"image {i}: {what} class {int(cls.max())} >= n_classes")
-        d = np.flatnonzero(_image_passes(det, score_thresholds))
+        d = np.flatnonzero(image_passes(det, score_thresholds))
         d = d[np.argsort(-det.scores[d], kind="stable")]
         ov = iou(det.boxes[d], lab.boxes)
         taken = np.zeros(len(lab), dtype=bool)
@@ -630,7 +631,9 @@ def confusion_counts(
     return counts
 
 
-def _image_passes(det: ImageDetections, score_thresholds: ScoreThresholds) -> BoolArray:
+def image_passes(det: ImageDetections, score_thresholds: ScoreThresholds) -> BoolArray:
+    """Which of an image's detections a threshold keeps (score >= it): None keeps all, one
+    float or {class: float} as in :func:`precision_recall_f1`."""
     if score_thresholds is None:
         return np.ones(len(det), dtype=bool)
     if isinstance(score_thresholds, Mapping):

@@ -744,9 +744,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help=f"a quick size ({QUICK.train_frames}/{QUICK.test1_frames}/"
                         f"{QUICK.test2_frames} frames) instead of the thesis' "
                         "11,000/4,317/1,801")  # fmt: skip
-    for split, full in (("train", MobilityAidsConfig.train_frames),
-                        ("test1", MobilityAidsConfig.test1_frames),
-                        ("test2", MobilityAidsConfig.test2_frames)):  # fmt: skip
+    for split in SPLITS:
+        full = getattr(MobilityAidsConfig, f"{split}_frames")
         parser.add_argument(
             f"--{split}-frames",
             type=int,
@@ -757,8 +756,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     backend = backend_from_args(parser, args)
     config = QUICK if args.quick else MobilityAidsConfig()
-    sizes = {f"{split}_frames": getattr(args, f"{split}_frames")
-             for split in ("train", "test1", "test2")}  # fmt: skip
+    sizes = {f"{split}_frames": getattr(args, f"{split}_frames") for split in SPLITS}
     try:
         config = dataclasses.replace(config, **{k: v for k, v in sizes.items() if v is not None})
     except ValueError as err:  # MobilityAidsConfig names the size that is wrong

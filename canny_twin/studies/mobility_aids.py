@@ -20,7 +20,6 @@ import numpy as np
 from canny_twin.atomic import write_json
 from canny_twin.cli_args import add_backend_arguments, backend_from_args
 from canny_twin.data import mobility_aids as data
-from canny_twin.mobility_classes import CLASSES
 from canny_twin.provenance import REPO, provenance
 
 RESULTS = REPO / "results"
@@ -132,33 +131,6 @@ def samples(split: data.Split, modality: str, size: tuple[int, int] | None = Non
         return pd.Sample(_image(path, size), boxes, classes, depths)
 
     return load, len(out)
-
-
-def evaluate_detector(model, split: data.Split, modality: str, size=None) -> dict:
-    """Table 2.2 on ``split``: AP per class, 2D and at the 0.5 m depth-error threshold, mAP;
-    and Fig. 2.6's mAP against the depth-error threshold."""
-    from canny_twin.learners import detection_metrics as dm
-    from canny_twin.learners import people_detector as pd
-
-    load, n = samples(split, modality, size)
-    dets, labs = [], []
-    for i in range(n):
-        s = load(i)
-        (d,) = pd.detect(model, [s.image])
-        dets.append(dm.ImageDetections(d["boxes"], d["scores"], d["classes"], d["depths"]))
-        labs.append(dm.ImageLabels(s.boxes, s.classes, s.depths))
-    classes = list(range(len(CLASSES)))
-    table = dm.evaluate(dets, labs, classes, depth_thresholds=(None, 0.5))
-    thresholds = [0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0]
-    curve = dm.map_vs_depth_threshold(dets, labs, classes, thresholds)
-    return {
-        "ap_2d": {CLASSES[c]: table["ap"][None][c] for c in classes},
-        "ap_0.5m": {CLASSES[c]: table["ap"][0.5][c] for c in classes},
-        "map_2d": table["map"][None],
-        "map_0.5m": table["map"][0.5],
-        "map_vs_depth_threshold": dict(zip(map(str, thresholds), map(float, curve), strict=True)),
-        "images": n,
-    }
 
 
 def main(argv: list[str] | None = None) -> dict:

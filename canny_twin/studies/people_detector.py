@@ -56,6 +56,8 @@ THESIS_TABLE_2_2 = {
 }  # fmt: skip
 #: Fig. 2.8's proposal counts per image.
 PROPOSALS = (10, 100, 1000)
+#: Proposals per image of Table 2.2 and Fig. 2.9: torchvision's test-time default.
+TABLE_PROPOSALS = 1000
 #: Fig. 2.6's depth-error thresholds, m.
 DEPTH_THRESHOLDS = (0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0)
 #: How far below the thesis' mAP ours may lie and still count as reproducing it, points.
@@ -136,18 +138,21 @@ def hmm_measurement(dets: list, labs: list) -> dict:
     }
 
 
-def proposal_sweep(model, split, modality: str, size, proposals=PROPOSALS) -> dict:
-    """Fig. 2.8: per proposal count, the median forward-pass time per image (ms) and the mAPs."""
+def proposal_sweep(model, split, modality: str, size,
+                   proposals=PROPOSALS) -> tuple[dict, dict[int, tuple[list, list]]]:  # fmt: skip
+    """Fig. 2.8: per proposal count, the median forward-pass time per image (ms) and the mAPs;
+    and the detections and labels of each count (the model is left at the last count)."""
     from canny_twin.learners import people_detector as pd
 
-    out = {}
+    out, detections = {}, {}
     for k in proposals:
         pd.set_proposals(model, k)
         dets, labs, seconds = detections_on(model, split, modality, size)
         t = table_2_2(dets, labs)
         out[str(k)] = {"ms_per_image": 1e3 * float(np.median(seconds)),
                        "map_2d": t["map_2d"], "map_0.5m": t["map_0.5m"]}  # fmt: skip
-    return out
+        detections[k] = (dets, labs)
+    return out, detections
 
 
 STAGES = ("detection", "ekf", "hmm")
@@ -220,20 +225,20 @@ def framework_stages(dets: list, labs: list, images: list[dict], intr, threshold
     classes = list(range(len(CLASSES)))
     kept = []
     for d in dets:
-        keep = np.array([s >= thresholds[int(c)] for s, c in zip(d.scores, d.classes,
-                                                                  strict=True)], bool)  # fmt: skip
+        keep = dm.image_passes(d, thresholds)
         kept.append(dm.ImageDetections(d.boxes[keep], d.scores[keep], d.classes[keep],
                                        d.depths[keep]))  # fmt: skip
     out = {"detection": dm.precision_recall_f1(kept, labs, classes)}
+    by_sequence: dict[str, list[int]] = {}
+    for i, im in enumerate(images):
+        by_sequence.setdefault(im["sequence"], []).append(i)
+    for order in by_sequence.values():
+        order.sort(key=lambda i: images[i]["frame_index"])
     uniform = np.full_like(measurement, 1.0 / measurement.shape[1])
     for stage, model in (("ekf", uniform), ("hmm", measurement)):
         tracked: list = [None] * len(dets)
-        by_sequence: dict[str, list[int]] = {}
-        for i, im in enumerate(images):
-            by_sequence.setdefault(im["sequence"], []).append(i)
         mot_parts = []
         for order in by_sequence.values():
-            order.sort(key=lambda i: images[i]["frame_index"])
             mot_frames = []
             tracker = pt.PeopleTracker(intr, measurement=model)
             last_t = None
@@ -316,7 +321,7 @@ def run(data_dir: Path, *, backbone: str, modality: str, iterations: int, scale:
         checkpoint.parent.mkdir(parents=True, exist_ok=True)
         pd.save(model, checkpoint, config, {"data_images_sha256": manifest["images_sha256"]})
     else:  # evaluate a trained network (its own configuration) on this dataset
-        model, trained_config, meta = pd.load(trained)
+        model, trained_config, _ = pd.load(trained)
         if (trained_config.backbone, trained_config.modality) != (backbone, modality):
             raise ValueError(f"{trained} is a {trained_config.backbone}/{trained_config.modality} "
                              f"detector, not {backbone}/{modality}")  # fmt: skip
@@ -327,8 +332,9 @@ def run(data_dir: Path, *, backbone: str, modality: str, iterations: int, scale:
         config, history, train_s, checkpoint = trained_config, [], None, Path(trained)
         log(f"detector {backbone}/{modality}: evaluating {trained} ({width} x {height}) on "
             f"{device}")  # fmt: skip
-    pd.set_proposals(model, 1000)  # Table 2.2 with torchvision's default test-time proposals
-    dets, labs, _ = detections_on(model, test, modality, size)
+    # Table 2.2 with torchvision's default 1,000 test-time proposals, Fig. 2.8's last count
+    fig2_8, by_count = proposal_sweep(model, test, modality, size)
+    dets, labs = by_count[TABLE_PROPOSALS]
     res = {
         "quick": quick,
         "backbone": backbone,
@@ -346,7 +352,7 @@ def run(data_dir: Path, *, backbone: str, modality: str, iterations: int, scale:
         "loss_history": history,
         "table2_2": table_2_2(dets, labs),
         "hmm": hmm_measurement(dets, labs),
-        "fig2_8": proposal_sweep(model, test, modality, size),
+        "fig2_8": fig2_8,
         "fig2_9_2_10": None,
         "thesis": dict(THESIS_TABLE_2_2[(backbone, modality)]),
         "checkpoint": str(checkpoint),
@@ -355,7 +361,7 @@ def run(data_dir: Path, *, backbone: str, modality: str, iterations: int, scale:
     from canny_twin.robot.camera import Intrinsics
 
     test2 = data.load(data_dir, "test2")
-    pd.set_proposals(model, 1000)
+    pd.set_proposals(model, TABLE_PROPOSALS)
     dets2, labs2, _ = detections_on(model, test2, modality, size)
     hmm = res["hmm"]
     saved = hmm["class_thresholds"]  # None: a class without detections keeps nothing
