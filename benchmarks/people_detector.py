@@ -4,7 +4,7 @@
     python benchmarks/people_detector.py --backbone resnet50 --modality depthjet   # a GPU's work
 
 Needs torchvision (``bash run.sh vision``'s ``.venv-vision``). Writes
-``results/people_detector_<backbone>_<modality>[_quick].json``; the study is
+``results/people_detector_<backbone>_<modality>[_quick|_reduced].json``; the study is
 :mod:`canny_twin.studies.people_detector` (``--help`` lists every option).
 """
 
